@@ -1,0 +1,88 @@
+"""In-process closed loop: plant + human + controller composed directly, sampled at h, no FMI.
+
+The yardstick for the co-simulation: the same sampled-data system as the FMUs
+under the master, with the same column names.  A row at t_k holds the plant's
+outputs at t_k and the human's and controller's outputs that the plant holds over
+[t_k, t_{k+1}) (Gauss-Seidel: computed from the samples at t_k; Jacobi: from the
+samples at t_{k-1}, zero at k = 0).  The last row (t_N) repeats the held outputs.
+"""
+
+import numpy as np
+
+from controller.parameters import make_controller
+from plant.arm import forward_kinematics
+from plant.parameters import make_human, make_plant
+
+from .results import Result
+
+__all__ = ["OUTPUTS", "column_names", "simulate_closed_loop"]
+
+# The FMUs' outputs in order, per component (DESIGN.md).
+OUTPUTS = {
+    "Plant": ("q1", "q2", "dq1", "dq2", "x", "y", "m_load"),
+    "Human": ("F_H_x", "F_H_y", "x_d", "y_d"),
+    "Controller": ("tau1", "tau2", "F_hat_x", "F_hat_y", "F_R_x", "F_R_y", "phase"),
+}
+
+
+def column_names():
+    return ["time"] + [f"{c}.{v}" for c, names in OUTPUTS.items() for v in names]
+
+
+def split_parameters(parameters):
+    """{'Plant.l1': 0.6, ...} -> {'Plant': {'l1': 0.6}, ...}."""
+    out = {"Plant": {}, "Human": {}, "Controller": {}}
+    for key, value in (parameters or {}).items():
+        comp, _, name = key.partition(".")
+        if comp not in out or not name:
+            raise KeyError(f"unknown parameter {key!r}: expected Plant.*, Human.* or Controller.*")
+        out[comp][name] = value
+    return out
+
+
+def simulate_closed_loop(
+    parameters=None, stop_time=1.0, h=1e-4, scheme="gauss-seidel", mode=None, output_interval=1, plant=None, human=None
+):
+    """Run the sampled-data closed loop for ``round(stop_time / h)`` steps.
+
+    parameters: flat {'Component.name': value}; mode overrides Controller.mode.
+    plant, human: optional replacements (an ArmPlant, e.g. with another mass
+    law; an object whose ``step(t, x, y)`` returns (F_H_x, F_H_y, x_d, y_d)).
+    Returns a Result with a row every ``output_interval`` steps and the last one.
+    """
+    p = split_parameters(parameters)
+    if mode is not None:
+        p["Controller"]["mode"] = mode
+    p["Controller"].setdefault("h", h)
+    plant = plant if plant is not None else make_plant(p["Plant"])
+    human = human if human is not None else make_human(p["Human"], h=h)
+    ctrl = make_controller(p["Controller"])
+    n = int(round(stop_time / h))
+    arm, mass = plant.arm, plant.mass_law
+    rows = []
+
+    def plant_out(t):
+        q1, q2, w1, w2 = plant.state
+        x, y = forward_kinematics(arm, q1, q2)
+        return (q1, q2, w1, w2, x, y, mass(t))
+
+    hum = (0.0, 0.0, 0.0, 0.0)
+    con = (0.0,) * 7
+    jacobi = scheme == "jacobi"
+    if scheme not in ("gauss-seidel", "jacobi"):
+        raise ValueError(f"scheme must be 'gauss-seidel' or 'jacobi', not {scheme!r}")
+    for k in range(n):
+        t = k * h
+        po = plant_out(t)
+        new_hum = human.step(t, po[4], po[5])
+        new_con = ctrl.step(t, po[0], po[1], po[2], po[3])
+        if not jacobi:
+            hum, con = new_hum, new_con
+        if k % output_interval == 0:
+            rows.append((t,) + po + hum + con)
+        plant.step(t, h, con[0], con[1], hum[0], hum[1])
+        if jacobi:
+            hum, con = new_hum, new_con
+    t = n * h
+    rows.append((t,) + plant_out(t) + hum + con)
+    return Result(column_names(), np.array(rows, dtype=float), {"scheme": scheme, "steps": n, "h": h})

@@ -1,0 +1,78 @@
+"""Flat parameter tables of the Plant and Human components and the factories that read them.
+
+The names are the FMU parameter names and the SSP parameter names; the defaults
+are the paper scenario (DESIGN.md).  The FMU scripts, the SSP writer and the
+in-process closed loop all build their components from these tables.
+Each entry: name -> (default, unit, description).
+"""
+
+import math
+
+from .arm import ArmParams
+from .human import HumanOperator, HumanParams
+from .integrator import ArmPlant
+from .mass_laws import ExponentialMass
+from .validation import ParameterError
+
+__all__ = ["ARM_PARAMETERS", "PLANT_PARAMETERS", "HUMAN_PARAMETERS", "make_arm", "make_plant", "make_human", "merged"]
+
+ARM_PARAMETERS = {
+    "l1": (0.6, "m", "length of link 1"),
+    "l2": (0.6, "m", "length of link 2"),
+    "m1": (2.0, "kg", "mass of link 1"),
+    "m2": (2.0, "kg", "mass of link 2"),
+    "J1": (0.06, "kg.m2", "moment of inertia of link 1 about its centre of mass"),
+    "J2": (0.06, "kg.m2", "moment of inertia of link 2 about its centre of mass"),
+}
+
+PLANT_PARAMETERS = dict(
+    ARM_PARAMETERS,
+    q1_0=(math.pi / 6.0, "rad", "initial absolute angle of link 1 (arm at rest)"),
+    q2_0=(2.0 * math.pi / 3.0, "rad", "initial absolute angle of link 2 from the x-axis (arm at rest)"),
+    m_final=(10.0, "kg", "load mass law m(t) = m_final + m_delta*exp(-t/m_tau): final mass"),
+    m_delta=(40.0, "kg", "load mass law: initial excess mass (0 gives a constant mass)"),
+    m_tau=(2.0, "s", "load mass law: time constant"),
+    substeps=(1, "1", "fourth-order Runge-Kutta steps per macro step (zero-order-hold inputs)"),
+)
+
+HUMAN_PARAMETERS = {
+    "K": (500.0, "N/m", "gain of the human position controller H(s) = K(T_z s+1)/(T_p s+1)"),
+    "T_z": (1.0, "s", "zero time constant of H(s)"),
+    "T_p": (0.1, "s", "pole time constant of H(s) (first-order filter above ~6 Hz)"),
+    "F_max": (100.0, "N", "saturation of the human force per axis"),
+    "dx_d": (0.2, "m", "target offset in x from the load's position at t = 0"),
+    "dy_d": (-0.2, "m", "target offset in y from the load's position at t = 0"),
+    "t_move": (0.6, "s", "duration of the minimum-jerk move to the target (0: a step)"),
+}
+
+
+def merged(table, values, component):
+    """Defaults of ``table`` overridden by ``values``; unknown names are a ParameterError."""
+    out = {name: spec[0] for name, spec in table.items()}
+    for name, value in values.items():
+        if name not in table:
+            raise ParameterError(f"{component}.{name}", value, "one of " + ", ".join(table))
+        out[name] = value
+    return out
+
+
+def make_arm(v):
+    return ArmParams(v["l1"], v["l2"], v["m1"], v["m2"], v["J1"], v["J2"])
+
+
+def make_plant(values=None):
+    """ArmPlant from Plant parameter values (defaults: paper scenario)."""
+    v = merged(PLANT_PARAMETERS, values or {}, "Plant")
+    return ArmPlant(
+        arm=make_arm(v),
+        mass_law=ExponentialMass(v["m_final"], v["m_delta"], v["m_tau"]),
+        q0=(v["q1_0"], v["q2_0"]),
+        substeps=v["substeps"],
+    )
+
+
+def make_human(values=None, h=1e-4, t_start=0.0):
+    """HumanOperator from Human parameter values, sampled at h [s]."""
+    v = merged(HUMAN_PARAMETERS, values or {}, "Human")
+    params = HumanParams(v["K"], v["T_z"], v["T_p"], v["F_max"], v["dx_d"], v["dy_d"], v["t_move"])
+    return HumanOperator(params, h=h, t_start=t_start)

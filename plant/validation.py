@@ -1,0 +1,151 @@
+"""Parameter rules of the whole system, in one place.
+
+Every rule the plant, the human model and the controller impose on their
+parameters lives here, so the numerical core, the FMUs and the command line
+report a bad value with the same one-line message: the parameter's name, the
+value given and the allowed range.  Standard library only (runs inside FMUs).
+"""
+
+import math
+
+__all__ = [
+    "ParameterError",
+    "SingularJacobianError",
+    "require_finite",
+    "require_positive",
+    "require_nonnegative",
+    "require_integer",
+    "require_multiple_of_step",
+    "check_arm",
+    "check_mass_range",
+    "check_step",
+    "check_schedule",
+    "check_gains",
+    "check_human",
+]
+
+
+class ParameterError(ValueError):
+    """A parameter outside its allowed range; the message names it."""
+
+    def __init__(self, name, value, allowed):
+        self.name = name
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"parameter {name} = {value!r} is out of range: allowed {allowed}")
+
+
+class SingularJacobianError(ArithmeticError):
+    """J(q) is singular (Assumption 1 of the paper is violated)."""
+
+
+def require_finite(name, value):
+    """Reject NaN and infinities; return the value as float."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a finite real number") from None
+    if not math.isfinite(v):
+        raise ParameterError(name, value, "a finite real number")
+    return v
+
+
+def require_positive(name, value):
+    v = require_finite(name, value)
+    if not v > 0.0:
+        raise ParameterError(name, value, "> 0")
+    return v
+
+
+def require_nonnegative(name, value):
+    v = require_finite(name, value)
+    if not v >= 0.0:
+        raise ParameterError(name, value, ">= 0")
+    return v
+
+
+def require_integer(name, value, minimum):
+    """An integer >= minimum (a float with an integral value is accepted)."""
+    if isinstance(value, bool):
+        raise ParameterError(name, value, f"an integer >= {minimum}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, f"an integer >= {minimum}") from None
+    if not math.isfinite(v) or v != int(v) or int(v) < minimum:
+        raise ParameterError(name, value, f"an integer >= {minimum}")
+    return int(v)
+
+
+def require_multiple_of_step(name, value, h):
+    """``value`` must be a whole number (>= 1) of macro steps ``h``; returns that number."""
+    n = round(value / h)
+    if n < 1 or abs(n * h - value) > 1e-9 * max(abs(value), h):
+        raise ParameterError(name, value, f"a whole multiple of the macro step h = {h!r} s")
+    return n
+
+
+def check_step(h):
+    """Macro step h [s] > 0."""
+    return require_positive("h", h)
+
+
+def check_arm(l1, l2, m1, m2, J1, J2, prefix=""):
+    """Link lengths [m], masses [kg] and inertias [kg m^2] must all be positive."""
+    for name, value in (("l1", l1), ("l2", l2), ("m1", m1), ("m2", m2), ("J1", J1), ("J2", J2)):
+        require_positive(prefix + name, value)
+
+
+def check_mass_range(M_min, M_max):
+    """0 < M_min <= M_max [kg]."""
+    lo = require_positive("M_min", M_min)
+    hi = require_finite("M_max", M_max)
+    if not hi >= lo:
+        raise ParameterError("M_max", M_max, f">= M_min = {M_min!r}")
+    return lo, hi
+
+
+def check_schedule(T, T0, Phi, h):
+    """0 < T0 < T, both whole multiples of h; Phi >= 0.  Returns (N_T, N_T0) in steps."""
+    h = check_step(h)
+    T = require_positive("T", T)
+    T0 = require_positive("T0", T0)
+    if not T0 < T:
+        raise ParameterError("T0", T0, f"0 < T0 < T = {T!r} s")
+    require_nonnegative("Phi", Phi)
+    n_T = require_multiple_of_step("T", T, h)
+    n_T0 = require_multiple_of_step("T0", T0, h)
+    return n_T, n_T0
+
+
+def check_gains(gains, M_min, M_max):
+    """Gains K_0..K_p of eq. 11 (one list, length p + 1, p >= 1).
+
+    K_i >= 0 for i < p, and m + K_p > 0 for every m in [M_min, M_max], i.e.
+    M_min + K_p > 0 (so that the estimator of eq. 13 is well defined).
+    """
+    gains = list(gains)
+    p = len(gains) - 1
+    if p < 1:
+        raise ParameterError("p", p, "an integer >= 1 (gains K_0..K_p need at least two values)")
+    lo, _hi = check_mass_range(M_min, M_max)
+    for i, k in enumerate(gains[:-1]):
+        v = require_finite(f"K_{i}", k)
+        if v < 0.0:
+            raise ParameterError(f"K_{i}", k, ">= 0 (K_i >= 0 for i < p)")
+    kp = require_finite(f"K_{p}", gains[-1])
+    if not lo + kp > 0.0:
+        raise ParameterError(f"K_{p}", gains[-1], f"> -M_min = {-lo!r} (m + K_p > 0 for all m in [M_min, M_max])")
+    if gains[0] == 0.0:
+        raise ParameterError("K_0", gains[0], "> 0 (the estimate is K_0 * eta)")
+    return [float(k) for k in gains]
+
+
+def check_human(K, T_z, T_p, F_max, t_move):
+    """Human model H(s) = K (T_z s + 1)/(T_p s + 1): K > 0 [N/m], T_z >= 0 [s], T_p > 0 [s],
+    saturation F_max > 0 [N], minimum-jerk duration t_move >= 0 [s]."""
+    require_positive("K_H", K)
+    require_nonnegative("T_z", T_z)
+    require_positive("T_p", T_p)
+    require_positive("F_max", F_max)
+    require_nonnegative("t_move", t_move)

@@ -1,0 +1,142 @@
+"""Arm + load dynamics (eqs. 6, 32-35) against an independent Lagrangian derivation."""
+
+import math
+import random
+
+import pytest
+import sympy as sp
+
+from plant.arm import (
+    PAPER_ARM,
+    ArmParams,
+    coriolis,
+    forward_dynamics,
+    forward_kinematics,
+    jacobian,
+    kinetic_energy,
+    load_terms,
+    mass_matrix,
+    tip_velocity,
+)
+from plant.integrator import ArmPlant
+from plant.mass_laws import ConstantMass
+
+RNG = random.Random(20261213)
+
+
+def random_state():
+    return [RNG.uniform(-math.pi, math.pi) for _ in range(2)] + [RNG.uniform(-3, 3) for _ in range(2)]
+
+
+def test_mass_matrix_symmetric_positive_definite():
+    for _ in range(200):
+        th1, th2, _, _ = random_state()
+        m11, m12, m22 = mass_matrix(PAPER_ARM, th1, th2)
+        assert m11 > 0 and m22 > 0
+        assert m11 * m22 - m12 * m12 > 0
+
+
+def test_load_terms_equal_jacobian_transpose_times_tip_acceleration():
+    """P_M = J^T x'' with x'' = J q'' + J' q' (the tip acceleration by finite differences of x')."""
+    arm = ArmParams(0.7, 0.45, 2.0, 1.5, 0.08, 0.03)
+    for _ in range(50):
+        th1, th2, w1, w2 = random_state()
+        a1, a2 = RNG.uniform(-5, 5), RNG.uniform(-5, 5)
+        eps = 1e-6
+
+        def v(s, th1=th1, th2=th2, w1=w1, w2=w2, a1=a1, a2=a2):
+            return tip_velocity(arm, th1 + s * w1, th2 + s * w2, w1 + s * a1, w2 + s * a2)
+
+        vp, vm = v(eps), v(-eps)
+        ax, ay = (vp[0] - vm[0]) / (2 * eps), (vp[1] - vm[1]) / (2 * eps)
+        j11, j12, j21, j22 = jacobian(arm, th1, th2)
+        expect = (j11 * ax + j21 * ay, j12 * ax + j22 * ay)
+        got = load_terms(arm, th1, th2, w1, w2, a1, a2)
+        assert got == pytest.approx(expect, rel=1e-6, abs=1e-6)
+
+
+def _lagrangian_dynamics():
+    t = sp.symbols("t")
+    l1, l2, m1, m2, J1, J2, m = sp.symbols("l1 l2 m1 m2 J1 J2 m", positive=True)
+    q1, q2 = sp.Function("q1")(t), sp.Function("q2")(t)
+    # centres of mass of the links and the load, absolute angles
+    c1 = sp.Matrix([l1 / 2 * sp.cos(q1), l1 / 2 * sp.sin(q1)])
+    c2 = sp.Matrix([l1 * sp.cos(q1) + l2 / 2 * sp.cos(q2), l1 * sp.sin(q1) + l2 / 2 * sp.sin(q2)])
+    tip = sp.Matrix([l1 * sp.cos(q1) + l2 * sp.cos(q2), l1 * sp.sin(q1) + l2 * sp.sin(q2)])
+    T = (
+        m1 / 2 * c1.diff(t).dot(c1.diff(t))
+        + J1 / 2 * q1.diff(t) ** 2
+        + m2 / 2 * c2.diff(t).dot(c2.diff(t))
+        + J2 / 2 * q2.diff(t) ** 2
+        + m / 2 * tip.diff(t).dot(tip.diff(t))
+    )
+    tau1, tau2, fx, fy = sp.symbols("tau1 tau2 fx fy")
+    Jt = tip.jacobian([q1, q2]).T
+    gen = sp.Matrix([tau1, tau2]) + Jt * sp.Matrix([fx, fy])
+    eqs = [sp.diff(T.diff(qi.diff(t)), t) - T.diff(qi) - gen[i] for i, qi in enumerate((q1, q2))]
+    a1, a2, w1, w2, x1, x2 = sp.symbols("a1 a2 w1 w2 x1 x2")
+    subs = {q1.diff(t, 2): a1, q2.diff(t, 2): a2}
+    eqs = [e.subs(subs) for e in eqs]
+    subs = {q1.diff(t): w1, q2.diff(t): w2}
+    eqs = [e.subs(subs) for e in eqs]
+    eqs = [e.subs({q1: x1, q2: x2}) for e in eqs]
+    # The equations are linear in the accelerations: M(q) a + rest = 0.
+    M = sp.Matrix(eqs).jacobian([a1, a2])
+    rest = sp.Matrix(eqs).subs({a1: 0, a2: 0})
+    args = (l1, l2, m1, m2, J1, J2, m, x1, x2, w1, w2, tau1, tau2, fx, fy)
+    fM, frest = sp.lambdify(args, M.tolist(), "math"), sp.lambdify(args, rest.tolist(), "math")
+
+    def accel(*values):
+        (p, q), (r, s) = fM(*values)
+        (b1,), (b2,) = frest(*values)
+        det = p * s - q * r
+        return ((-s * b1 + q * b2) / det, (r * b1 - p * b2) / det)
+
+    return accel
+
+
+def test_forward_dynamics_match_independent_lagrangian():
+    f = _lagrangian_dynamics()
+    for _ in range(30):
+        arm = ArmParams(*(RNG.uniform(0.3, 1.0) for _ in range(2)), *(RNG.uniform(0.5, 3) for _ in range(2)),
+                        *(RNG.uniform(0.01, 0.2) for _ in range(2)))
+        m = RNG.uniform(0, 60)
+        th1, th2, w1, w2 = random_state()
+        if abs(math.sin(th2 - th1)) < 0.05:
+            continue
+        u = [RNG.uniform(-20, 20) for _ in range(4)]
+        expect = f(arm.l1, arm.l2, arm.m1, arm.m2, arm.J1, arm.J2, m, th1, th2, w1, w2, *u)
+        got = forward_dynamics(arm, m, th1, th2, w1, w2, *u)
+        assert got == pytest.approx(expect, rel=1e-9, abs=1e-9)
+
+
+def test_forward_dynamics_satisfy_eq6():
+    """M_R q'' + D_R + m P_M(q'') = tau + J^T F_H with the q'' it returns."""
+    arm = PAPER_ARM
+    for _ in range(100):
+        th1, th2, w1, w2 = random_state()
+        m = RNG.uniform(10, 50)
+        tau1, tau2, fx, fy = (RNG.uniform(-50, 50) for _ in range(4))
+        a1, a2 = forward_dynamics(arm, m, th1, th2, w1, w2, tau1, tau2, fx, fy)
+        m11, m12, m22 = mass_matrix(arm, th1, th2)
+        d1, d2 = coriolis(arm, th1, th2, w1, w2)
+        p1, p2 = load_terms(arm, th1, th2, w1, w2, a1, a2)
+        j11, j12, j21, j22 = jacobian(arm, th1, th2)
+        lhs = (m11 * a1 + m12 * a2 + d1 + m * p1, m12 * a1 + m22 * a2 + d2 + m * p2)
+        rhs = (tau1 + j11 * fx + j21 * fy, tau2 + j12 * fx + j22 * fy)
+        assert lhs == pytest.approx(rhs, rel=1e-10, abs=1e-9)
+
+
+def test_kinetic_energy_conserved_free_motion_10s():
+    plant = ArmPlant(mass_law=ConstantMass(25.0), q0=(0.4, 1.9), dq0=(1.5, -2.0))
+    e0 = kinetic_energy(plant.arm, 25.0, *plant.state)
+    h = 1e-4
+    for k in range(100_000):
+        plant.step(k * h, h, 0.0, 0.0, 0.0, 0.0)
+    e1 = kinetic_energy(plant.arm, 25.0, *plant.state)
+    assert abs(e1 - e0) / e0 < 1e-9
+
+
+def test_forward_kinematics_paper_start():
+    x, y = forward_kinematics(PAPER_ARM, math.pi / 6, 2 * math.pi / 3)
+    assert (x, y) == pytest.approx((0.2196, 0.8196), abs=1e-4)
