@@ -17,7 +17,7 @@ At each communication point t_k = k h it samples q, q' and computes, held over
 import math
 from dataclasses import dataclass, field
 
-from plant.arm import PAPER_ARM, ArmParams, check_regular, coriolis, jacobian, load_terms, mass_matrix
+from plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, check_regular, mass_matrix
 from plant.validation import (
     ParameterError,
     check_gains,
@@ -88,6 +88,9 @@ class EstimateScaleController:
         self.psi = params.Psi
         self.est_x = IntegratorChainEstimator(params.gains, params.h)
         self.est_y = IntegratorChainEstimator(params.gains, params.h)
+        arm = params.arm
+        m11, _, m22 = mass_matrix(arm, 0.0, 0.0)
+        self._arm = (arm.l1, arm.l2, 0.5 * arm.m2 * arm.l1 * arm.l2, m11, m22)
         self.reset()
 
     def reset(self):
@@ -103,32 +106,39 @@ class EstimateScaleController:
 
     def step(self, t, q1, q2, dq1, dq2):
         P = self.params
-        arm, h = P.arm, P.h
+        h = P.h
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(dq1) and math.isfinite(dq2)):
             raise ControllerFault(f"non-finite input at t = {t!r} s: q = ({q1!r}, {q2!r}), dq = ({dq1!r}, {dq2!r})")
-        check_regular(arm, q1, q2)
+        l1, l2, k_arm, m11, m22 = self._arm
+        s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+        sd = s2 * c1 - c2 * s1  # sin(theta2 - theta1); det J = l1 l2 sd
+        if -SINGULARITY_TOLERANCE < sd < SINGULARITY_TOLERANCE:
+            check_regular(P.arm, q1, q2)  # raises with the full message
+        cd = c2 * c1 + s2 * s1
         if self.prev_dq is None:
             ddq1 = ddq2 = 0.0
         else:
             ddq1 = (dq1 - self.prev_dq[0]) / h
             ddq2 = (dq2 - self.prev_dq[1]) / h
         self.prev_dq = (dq1, dq2)
-        # C_lin, eq. 7
-        m11, m12, m22 = mass_matrix(arm, q1, q2)
-        d1, d2 = coriolis(arm, q1, q2, dq1, dq2)
-        tau1 = m11 * ddq1 + m12 * ddq2 + d1
-        tau2 = m12 * ddq1 + m22 * ddq2 + d2
-        j11, j12, j21, j22 = jacobian(arm, q1, q2)
+        # C_lin, eq. 7: tau_lin = M_R q'' + D_R  (eqs. 32, 33, nominal arm)
+        m12 = k_arm * cd
+        w1s, w2s = dq1 * dq1, dq2 * dq2
+        tau1 = m11 * ddq1 + m12 * ddq2 - k_arm * sd * w2s
+        tau2 = m12 * ddq1 + m22 * ddq2 + k_arm * sd * w1s
         if P.mode == MODE_BASELINE:
             return tau1, tau2, 0.0, 0.0, 0.0, 0.0, 0
+        # J of eq. 35
+        j11, j12, j21, j22 = -l1 * s1, -l2 * s2, l1 * c1, l2 * c2
         k = self.step_index(t) % P.n_T
         if 0 < k <= P.n_T0:
-            # The acceleration sampled now was produced by the estimation force of
-            # the previous step: integrate it (eta^(p) = J^{-T} P_M; solve J^T a = P_M).
-            pm1, pm2 = load_terms(arm, q1, q2, dq1, dq2, ddq1, ddq2)
-            det = j11 * j22 - j21 * j12
-            fx = self.est_x.update((j22 * pm1 - j21 * pm2) / det)
-            fy = self.est_y.update((j11 * pm2 - j12 * pm1) / det)
+            # The acceleration sampled now was produced by the estimation force of the
+            # previous step: integrate it.  eta^(p) := J^{-T} P_M = J q'' + J' q', the
+            # load's acceleration (P_M = J^T x'', eq. 34).
+            ax = j11 * ddq1 + j12 * ddq2 - l1 * c1 * w1s - l2 * c2 * w2s
+            ay = j21 * ddq1 + j22 * ddq2 - l1 * s1 * w1s - l2 * s2 * w2s
+            fx = self.est_x.update(ax)
+            fy = self.est_y.update(ay)
         else:
             # Window start (the sample still shows the amplification force) or amplification: frozen.
             fx = self.est_x.force_frozen()

@@ -66,14 +66,17 @@ def simulate_closed_loop(
         x, y = forward_kinematics(arm, q1, q2)
         return (q1, q2, w1, w2, x, y, mass(t))
 
-    hum = (0.0, 0.0, 0.0, 0.0)
+    # Jacobi's first step: the FMUs' outputs after initialisation (the human's target is the load)
+    x0, y0 = forward_kinematics(arm, *plant.state[:2])
+    hum = (0.0, 0.0, x0, y0)
     con = (0.0,) * 7
+    t_mass = 0.0  # the plant FMU reports m at t_k as m(t_{k-1} + h)
     jacobi = scheme == "jacobi"
     if scheme not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"scheme must be 'gauss-seidel' or 'jacobi', not {scheme!r}")
     for k in range(n):
         t = k * h
-        po = plant_out(t)
+        po = plant_out(t_mass)
         new_hum = human.step(t, po[4], po[5])
         new_con = ctrl.step(t, po[0], po[1], po[2], po[3])
         if not jacobi:
@@ -81,8 +84,8 @@ def simulate_closed_loop(
         if k % output_interval == 0:
             rows.append((t,) + po + hum + con)
         plant.step(t, h, con[0], con[1], hum[0], hum[1])
+        t_mass = t + h
         if jacobi:
             hum, con = new_hum, new_con
-    t = n * h
-    rows.append((t,) + plant_out(t) + hum + con)
+    rows.append((n * h,) + plant_out(t_mass) + hum + con)
     return Result(column_names(), np.array(rows, dtype=float), {"scheme": scheme, "steps": n, "h": h})

@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 from .results import write_atomic
 from .xmlsafe import parse_xml_file
 
-__all__ = ["SSV_NS", "SSC_NS", "read_ssv", "write_ssv", "SSVError"]
+__all__ = ["SSV_NS", "SSC_NS", "read_ssv", "write_ssv", "ssv_values", "parameter_set_element", "SSVError"]
 
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -27,7 +27,8 @@ def _fmt(value):
     return "Real", repr(float(value))
 
 
-def ssv_text(values, name="parameters", description=None):
+def parameter_set_element(values, name="parameters", description=None):
+    """An ssv:ParameterSet element holding ``values``."""
     ET.register_namespace("ssv", SSV_NS)
     ET.register_namespace("ssc", SSC_NS)
     root = ET.Element(f"{{{SSV_NS}}}ParameterSet", {"version": "1.0", "name": name})
@@ -38,6 +39,11 @@ def ssv_text(values, name="parameters", description=None):
         p = ET.SubElement(params, f"{{{SSV_NS}}}Parameter", {"name": key})
         kind, text = _fmt(value)
         ET.SubElement(p, f"{{{SSV_NS}}}{kind}", {"value": text})
+    return root
+
+
+def ssv_text(values, name="parameters", description=None):
+    root = parameter_set_element(values, name, description)
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -50,7 +56,11 @@ def write_ssv(path, values, name="parameters", description=None):
 
 def read_ssv(path):
     """{'Component.parameter': value} from an SSV file (Real -> float, Integer -> int, Boolean -> bool)."""
-    root = parse_xml_file(path)
+    return ssv_values(parse_xml_file(path), path)
+
+
+def ssv_values(root, path):
+    """{'name': value} of an ssv:ParameterSet element; ``path`` names its source in errors."""
     if root.tag != f"{{{SSV_NS}}}ParameterSet":
         raise SSVError(f"{path}: not an SSV ParameterSet (root element {root.tag!r})")
     out = {}

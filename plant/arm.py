@@ -28,6 +28,7 @@ __all__ = [
     "forward_kinematics",
     "tip_velocity",
     "forward_dynamics",
+    "make_dynamics",
     "kinetic_energy",
     "solve2",
 ]
@@ -116,27 +117,43 @@ def solve2(a11, a12, a21, a22, b1, b2, what="matrix"):
     return ((a22 * b1 - a12 * b2) * inv, (a11 * b2 - a21 * b1) * inv)
 
 
-def forward_dynamics(arm, m, th1, th2, dth1, dth2, tau1, tau2, fx, fy):
-    """q'' [rad/s^2] for load mass m [kg], torques tau [N m] and human force F_H [N].
+def make_dynamics(arm):
+    """A fast ``f(m, th1, th2, dth1, dth2, tau1, tau2, fx, fy) -> (ddth1, ddth2)`` for one arm.
 
-    Eq. 6 with P_M = J^T (J q'' + J' q') moved to the left-hand side.
+    Eq. 6 with P_M = J^T (J q'' + J' q') moved to the left-hand side:
+    (M_R + m J^T J) q'' = tau + J^T F_H - D_R - m J^T J' q'.  The arm's
+    constants are bound once; sin/cos of theta2 - theta1 come from the
+    angle-difference identities (4 trigonometric calls instead of 6).
     """
     l1, l2 = arm.l1, arm.l2
-    s1, c1 = math.sin(th1), math.cos(th1)
-    s2, c2 = math.sin(th2), math.cos(th2)
-    d = th2 - th1
-    cd, sd = math.cos(d), math.sin(d)
+    a11_arm = arm.J1 + 0.25 * arm.m1 * l1 * l1 + arm.m2 * l1 * l1
+    a22_arm = arm.J2 + 0.25 * arm.m2 * l2 * l2
     k = 0.5 * arm.m2 * l1 * l2
-    # M_R + m J^T J  (J^T J = [[l1^2, l1 l2 cd], [l1 l2 cd, l2^2]])
-    a11 = arm.J1 + 0.25 * arm.m1 * l1 * l1 + arm.m2 * l1 * l1 + m * l1 * l1
-    a12 = (k + m * l1 * l2) * cd
-    a22 = arm.J2 + 0.25 * arm.m2 * l2 * l2 + m * l2 * l2
-    # tau + J^T F_H - D_R - m J^T J' q'   (J^T J' q' = l1 l2 sd (-w2^2, w1^2))
-    w1s, w2s = dth1 * dth1, dth2 * dth2
-    b1 = tau1 - l1 * s1 * fx + l1 * c1 * fy + (k + m * l1 * l2) * sd * w2s
-    b2 = tau2 - l2 * s2 * fx + l2 * c2 * fy - (k + m * l1 * l2) * sd * w1s
-    det = a11 * a22 - a12 * a12
-    return ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det)
+    l11, l22, l12 = l1 * l1, l2 * l2, l1 * l2
+    sin, cos = math.sin, math.cos
+
+    def f(m, th1, th2, dth1, dth2, tau1, tau2, fx, fy):
+        s1, c1 = sin(th1), cos(th1)
+        s2, c2 = sin(th2), cos(th2)
+        cd = c2 * c1 + s2 * s1  # cos(theta2 - theta1)
+        sd = s2 * c1 - c2 * s1  # sin(theta2 - theta1)
+        kc = k + m * l12
+        # M_R + m J^T J  (J^T J = [[l1^2, l1 l2 cd], [l1 l2 cd, l2^2]])
+        a11 = a11_arm + m * l11
+        a12 = kc * cd
+        a22 = a22_arm + m * l22
+        # tau + J^T F_H - D_R - m J^T J' q'   (J^T J' q' = l1 l2 sd (-w2^2, w1^2))
+        b1 = tau1 - l1 * s1 * fx + l1 * c1 * fy + kc * sd * dth2 * dth2
+        b2 = tau2 - l2 * s2 * fx + l2 * c2 * fy - kc * sd * dth1 * dth1
+        inv = 1.0 / (a11 * a22 - a12 * a12)
+        return ((a22 * b1 - a12 * b2) * inv, (a11 * b2 - a12 * b1) * inv)
+
+    return f
+
+
+def forward_dynamics(arm, m, th1, th2, dth1, dth2, tau1, tau2, fx, fy):
+    """q'' [rad/s^2] for load mass m [kg], torques tau [N m] and human force F_H [N] (eq. 6)."""
+    return make_dynamics(arm)(m, th1, th2, dth1, dth2, tau1, tau2, fx, fy)
 
 
 def kinetic_energy(arm, m, th1, th2, dth1, dth2):

@@ -7,7 +7,7 @@ tau [N m] and F_H [N]; the mass law m(t) is evaluated at each stage's time.
 
 import math
 
-from .arm import PAPER_ARM, forward_dynamics, forward_kinematics, tip_velocity
+from .arm import PAPER_ARM, forward_kinematics, make_dynamics, tip_velocity
 from .mass_laws import PAPER_MASS
 from .validation import require_finite, require_integer
 
@@ -30,6 +30,7 @@ class ArmPlant:
         self.substeps = require_integer("substeps", substeps, 1)
         self.q0 = (require_finite("q1_0", q0[0]), require_finite("q2_0", q0[1]))
         self.dq0 = (require_finite("dq1_0", dq0[0]), require_finite("dq2_0", dq0[1]))
+        self.dynamics = make_dynamics(arm)
         self.reset()
 
     def reset(self):
@@ -54,7 +55,7 @@ class ArmPlant:
 
     def step(self, t, h, tau1, tau2, fx, fy):
         """Advance over [t, t + h] with tau [N m] and F_H [N] held; returns the new state."""
-        arm, mass_law, f = self.arm, self.mass_law, forward_dynamics
+        mass_law, f = self.mass_law, self.dynamics
         q1, q2, w1, w2 = self.th1, self.th2, self.dth1, self.dth2
         n = self.substeps
         dt = h / n
@@ -64,13 +65,13 @@ class ArmPlant:
             m0 = mass_law(ts)
             mh = mass_law(ts + half)
             m1 = mass_law(ts + dt)
-            a1, b1 = f(arm, m0, q1, q2, w1, w2, tau1, tau2, fx, fy)
+            a1, b1 = f(m0, q1, q2, w1, w2, tau1, tau2, fx, fy)
             q1b, q2b, w1b, w2b = q1 + half * w1, q2 + half * w2, w1 + half * a1, w2 + half * b1
-            a2, b2 = f(arm, mh, q1b, q2b, w1b, w2b, tau1, tau2, fx, fy)
+            a2, b2 = f(mh, q1b, q2b, w1b, w2b, tau1, tau2, fx, fy)
             q1c, q2c, w1c, w2c = q1 + half * w1b, q2 + half * w2b, w1 + half * a2, w2 + half * b2
-            a3, b3 = f(arm, mh, q1c, q2c, w1c, w2c, tau1, tau2, fx, fy)
+            a3, b3 = f(mh, q1c, q2c, w1c, w2c, tau1, tau2, fx, fy)
             q1d, q2d, w1d, w2d = q1 + dt * w1c, q2 + dt * w2c, w1 + dt * a3, w2 + dt * b3
-            a4, b4 = f(arm, m1, q1d, q2d, w1d, w2d, tau1, tau2, fx, fy)
+            a4, b4 = f(m1, q1d, q2d, w1d, w2d, tau1, tau2, fx, fy)
             s = dt / 6.0
             q1 += s * (w1 + 2.0 * (w1b + w1c) + w1d)
             q2 += s * (w2 + 2.0 * (w2b + w2c) + w2d)

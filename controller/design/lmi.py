@@ -293,7 +293,9 @@ def _jsonable(obj):
 
 
 def _eig_text(ev):
-    return ", ".join(f"{z.real:.6g}{z.imag:+.6g}j" if abs(z.imag) > 0 else f"{z.real:.6g}" for z in ev)
+    return ", ".join(
+        f"{z.real + 0.0:.6g}{z.imag + 0.0:+.6g}j" if abs(z.imag) > 0 else f"{z.real + 0.0:.6g}" for z in ev
+    )
 
 
 def analyze(gains, M_min, M_max, rho=None, rtol=1e-5, n_masses=21, solver=None):

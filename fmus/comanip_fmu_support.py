@@ -1,0 +1,181 @@
+"""FMI face helpers shared by the comanip slave scripts (runs inside the FMUs; bundled into each).
+
+* ``load_private``: imports the FMU's own copies of ``plant`` and ``controller``
+  from its resources without touching ``sys.modules``, so an FMU runs the code it
+  carries even in a host process that has other versions of those packages
+  loaded (pythonfmu FMUs in one process share one interpreter).
+* ``declare``: registers a variable with its unit and description; pythonfmu
+  has no unit attribute, so ``RealWithUnit`` writes it and
+  ``add_unit_definitions`` adds the FMI 2.0 ``UnitDefinitions`` they need.
+"""
+
+import importlib
+import operator
+import os
+import sys
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+
+__all__ = ["load_private", "declare", "add_unit_definitions", "RealWithUnit", "BASE_UNITS", "fast_get_real",
+           "fast_set_real"]
+
+# SI base-unit exponents of every unit the comanip FMUs use.
+BASE_UNITS = {
+    "1": {},
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "N.s2/m": {"kg": 1},
+    "N.s3/m": {"kg": 1, "s": 1},
+    "N.s4/m": {"kg": 1, "s": 2},
+    "N.s5/m": {"kg": 1, "s": 3},
+}
+
+
+class RealWithUnit(Real):
+    """A pythonfmu Real that writes its ``unit`` into the modelDescription."""
+
+    def __init__(self, name, unit, **kwargs):
+        super().__init__(name, **kwargs)
+        if unit not in BASE_UNITS:
+            raise ValueError(f"unit {unit!r} of {name} is not in BASE_UNITS")
+        self.unit = unit
+
+    def to_xml(self):
+        node = super().to_xml()
+        node.find("Real").set("unit", self.unit)
+        return node
+
+
+def add_unit_definitions(root, slave):
+    """Insert the UnitDefinitions element for the units ``slave`` uses (before LogCategories)."""
+    used = sorted({v.unit for v in slave.vars.values() if isinstance(v, RealWithUnit)})
+    defs = Element("UnitDefinitions")
+    for unit in used:
+        u = SubElement(defs, "Unit", {"name": unit})
+        if BASE_UNITS[unit]:
+            SubElement(u, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[unit].items()})
+    children = list(root)
+    at = next((i for i, c in enumerate(children) if c.tag not in ("CoSimulation", "ModelExchange")), len(children))
+    root.insert(at, defs)
+    return root
+
+
+def load_private(resources, names=("plant", "controller")):
+    """{name: module} of the packages ``names`` found in ``resources`` (or on sys.path if absent there).
+
+    While importing, other modules of those names are moved out of sys.modules
+    and restored afterwards; the private copies are not left in sys.modules.
+    """
+    bundled = all(os.path.isdir(os.path.join(resources, n)) for n in names)
+    if not bundled:  # running from the source tree (at build time): the normal import
+        return {n: importlib.import_module(n) for n in names}
+
+    def ours(key):
+        return key.split(".")[0] in names
+
+    saved = {k: sys.modules.pop(k) for k in list(sys.modules) if ours(k)}
+    sys.path.insert(0, resources)
+    try:
+        loaded = {n: importlib.import_module(n) for n in names}
+        for k in [k for k in sys.modules if ours(k)]:
+            del sys.modules[k]
+    finally:
+        sys.path.remove(resources)
+        sys.modules.update(saved)
+    return loaded
+
+
+_CAUSALITY = {
+    "parameter": Fmi2Causality.parameter,
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+}
+_VARIABILITY = {
+    "fixed": Fmi2Variability.fixed,
+    "tunable": Fmi2Variability.tunable,
+    "continuous": Fmi2Variability.continuous,
+    "discrete": Fmi2Variability.discrete,
+}
+
+
+def declare(slave, name, causality, variability, unit, description, integer=False, setter=None):
+    """Register attribute ``name`` of ``slave`` as an FMI variable with ``unit``.
+
+    Outputs are declared initial="exact" (their value after initialisation is
+    their start value), which pythonfmu needs for a clean ``fmpy validate``.
+    ``setter``: a custom setter (e.g. one that marks a tunable parameter changed).
+    """
+    kwargs = {"causality": _CAUSALITY[causality], "variability": _VARIABILITY[variability], "description": description}
+    if causality == "output":
+        kwargs["initial"] = Fmi2Initial.exact
+    if setter is not None:
+        kwargs["setter"] = setter
+    if integer:  # FMI 2.0 has no unit on Integer: the description says it is a count/flag
+        slave.register_variable(Integer(name, **kwargs))
+    else:
+        slave.register_variable(RealWithUnit(name, unit, **kwargs))
+
+
+# pythonfmu's get_real/set_real look each variable up and type-check it on every
+# call (~0.3 us per variable).  These drop-ins resolve each distinct list of value
+# references once and then read or write all of it in one C-level call; called
+# 100,000 times per simulated 10 s, that difference decides real time.
+
+
+def _plan(slave, vrs, for_set):
+    cache = slave.__dict__.setdefault("_fast_real_plans", {})
+    key = (for_set, tuple(vrs))
+    plan = cache.get(key)
+    if plan is None:
+        names = []
+        custom = {}
+        for vr in vrs:
+            var = slave.vars.get(vr)
+            if not isinstance(var, Real) or (for_set and var.setter is None):
+                kind = "a settable Real" if for_set else "of type Real"
+                raise TypeError(f"Variable with valueReference={vr} is not {kind}!")
+            names.append(var.name)
+            if for_set and var.variability != Fmi2Variability.continuous:
+                custom[len(names) - 1] = var.setter  # parameters may have their own setters
+        if for_set:
+            plan = (tuple(names), custom)
+        else:
+            getter = operator.attrgetter(*names)
+            plan = getter if len(names) > 1 else (lambda s: (getter(s),))
+        cache[key] = plan
+    # remember the last list: a master asks for the same one every step
+    slave.__dict__["_fast_real_set" if for_set else "_fast_real_get"] = (list(vrs), plan)
+    return plan
+
+
+def fast_get_real(slave, vrs):
+    """Drop-in for Fmi2Slave.get_real."""
+    last = slave.__dict__.get("_fast_real_get")
+    getter = last[1] if last is not None and last[0] == vrs else _plan(slave, vrs, False)
+    return list(getter(slave)) if vrs else []
+
+
+def fast_set_real(slave, vrs, values):
+    """Drop-in for Fmi2Slave.set_real: inputs in one dict update, parameters through their setters."""
+    if not vrs:
+        return
+    last = slave.__dict__.get("_fast_real_set")
+    names, custom = last[1] if last is not None and last[0] == vrs else _plan(slave, vrs, True)
+    if not custom:
+        slave.__dict__.update(zip(names, values))
+        return
+    for i, (name, value) in enumerate(zip(names, values)):
+        setter = custom.get(i)
+        if setter is not None:
+            setter(value)
+        else:
+            slave.__dict__[name] = value

@@ -1,0 +1,326 @@
+"""``comanip design``: LMI analysis/synthesis of the estimator, the sampled-data check and the cycle.
+
+    comanip design analyze    --gains K0,K1[,..,Kp] --mass MMIN MMAX [--rho RHO] [--json] [--write-ssv FILE]
+    comanip design synthesize --p P --Kp KP --mass MMIN MMAX --rho RHO [--step H] [--json] [--write-ssv FILE]
+    comanip design sample     --gains K0,..,Kp --mass MMIN MMAX --step H [--arm-inertia paper|KG[,KG]]
+                              [--plot FILE] [--json]
+    comanip design cycle      --T T --T0 T0 --Phi PHI [--settling S] [--step H] [--json]
+
+Human-readable by default, one JSON object with ``--json``.  Exit status: 0 ok;
+1 a negative answer (analyze: not certifiable, sample: unstable somewhere in the
+mass range); 2 a user error (one line); 3 the SDP solver failed ("solver failed: ...").
+"""
+
+import json
+import sys
+
+from .cli import UserError
+
+__all__ = ["add_parser", "parse_gains", "ssv_values"]
+
+_SOLVER_FAILED = 3
+
+
+def parse_gains(text):
+    """'1e5,-5' -> [100000.0, -5.0]; a malformed list is a UserError."""
+    parts = [s.strip() for s in str(text).split(",")]
+    out = []
+    for i, s in enumerate(parts):
+        try:
+            out.append(float(s))
+        except ValueError:
+            raise UserError(
+                f"--gains {text!r}: K_{i} = {s!r} is not a number (expected K0,K1[,..,Kp], e.g. 1e5,-5)"
+            ) from None
+    return out
+
+
+def _arm_inertia(text):
+    if text is None:
+        return 0.0
+    if text.strip().lower() == "paper":
+        from controller.design import cartesian_arm_inertia
+
+        return cartesian_arm_inertia()
+    try:
+        return [float(s) for s in text.split(",")]
+    except ValueError:
+        raise UserError(f"--arm-inertia {text!r}: expected 'paper' or KG[,KG] (kg, >= 0)") from None
+
+
+def ssv_values(gains, M_min, M_max):
+    """The designed Controller parameters under the names ``comanip run --ssv`` reads."""
+    values = {"Controller.p": len(gains) - 1}
+    values.update({f"Controller.K_{i}": float(k) for i, k in enumerate(gains)})
+    values["Controller.M_min"] = float(M_min)
+    values["Controller.M_max"] = float(M_max)
+    return values
+
+
+def _write_ssv(path, gains, M_min, M_max, description):
+    from .ssv import write_ssv
+
+    try:
+        write_ssv(path, ssv_values(gains, M_min, M_max), name="design", description=description)
+    except OSError as exc:
+        raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def _emit_json(obj):
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+def _solver_failed(args, exc):
+    print(f"comanip design {args.design_command}: error: {exc}", file=sys.stderr)
+    return _SOLVER_FAILED
+
+
+# ----------------------------------------------------------------------------- text output
+
+
+def _g(x, unit="", digits=6):
+    if x is None:
+        return "n/a"
+    return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def _ms(x):
+    return "n/a" if x is None else f"{x * 1e3:.4g} ms"
+
+
+def _eigs(values):
+    out = []
+    for v in values:
+        if isinstance(v, list):
+            re, im = v[0] + 0.0, v[1] + 0.0  # no "-0"
+            out.append(f"{re:.6g}{im:+.6g}j" if im else f"{re:.6g}")
+        else:
+            out.append(f"{v + 0.0:.6g}")
+    return ", ".join(out)
+
+
+def _analysis_text(a):
+    g = ", ".join(f"K_{i} = {k:g}" for i, k in enumerate(a.gains))
+    lines = [
+        "Estimator certificate (Theorem 2, eqs. 15-19), one axis: the gains are the same on both axes",
+        f"  gains           {g}   (p = {a.p})",
+        f"  mass range      [{a.M_min:g}, {a.M_max:g}] kg, alpha = 1/(m + K_p) in [{a.alpha_lo:.6g}, {a.alpha_hi:.6g}]",
+    ]
+    for name, ev in a.vertex_eigenvalues.items():
+        lines.append(f"  {name:15s} eigenvalues {_eigs(ev)} 1/s")
+    lines.append(f"  certified       {'yes' if a.certified else 'NO'}")
+    if a.reason:
+        lines.append(f"  reason          {a.reason}")
+    if a.rho_max > 0:
+        lines.append(f"  rho_max         {a.rho_max:.6g} 1/s  (largest rho with a common P, eq. 15)")
+    if a.P is not None:
+        P = "[" + "; ".join(" ".join(f"{v:.6g}" for v in row) for row in a.P) + "]"
+        lines += [
+            f"  at rho          {a.rho:.6g} 1/s",
+            f"  P               {P}  (SI units, scaled to lambda_min = 1)",
+            f"  lambda min/max  {a.lambda_min:.6g} / {a.lambda_max:.6g}"
+            + ("" if a.p == 1 else f"  (mixed units; in time unit 1/{a.omega:.4g} s: kappa = {a.kappa_scaled:.4g})"),
+            f"  ISS gain        4/rho * lambda_max/lambda_min = {a.iss_gain:.6g} s  (eq. 19)",
+            f"  beta            beta(r, t) = {a.beta_coefficient:.6g} r exp(-{a.beta_rate:.6g} t)  (eq. 18)",
+            f"  settling (5 %)  bound 3*4/rho = {_ms(a.settling_time_bound_s)}"
+            f" (with eq. 18's sqrt(kappa): {_ms(a.settling_time_bound_beta_s)});"
+            f" exact worst {_ms(a.settling_time_exact_s)} at m = {a.settling_worst_mass_kg:g} kg"
+            f" (M_min {_ms(a.settling_vertices_s.get('M_min'))}, M_max {_ms(a.settling_vertices_s.get('M_max'))})",
+            f"  T0 range        {_ms(a.T0_min_s)} < T0 < T",
+        ]
+    return "\n".join(lines)
+
+
+def _sampling_text(s, rows=9):
+    lam = "pure load"
+    if s.arm_inertia != [0.0]:
+        lam = "arm inertia " + ", ".join(f"{v:.4g}" for v in s.arm_inertia) + " kg"
+    g = ", ".join(f"K_{i} = {k:g}" for i, k in enumerate(s.gains))
+    lines = [
+        f"Sampled-data estimator loop at h = {s.h:g} s ({g}; {lam})",
+        "  mass [kg]   spectral radius",
+    ]
+    step = max(1, (len(s.spectral_radius) - 1) // (rows - 1))
+    picked = s.spectral_radius[::step]
+    if picked[-1] != s.spectral_radius[-1]:
+        picked.append(s.spectral_radius[-1])
+    for m, r in picked:
+        lines.append(f"  {m:9.4g}   {r:.6f}{'' if r < 1 else '  UNSTABLE'}")
+    lines.append(
+        f"  stable over [{s.M_min:g}, {s.M_max:g}] kg: {'yes' if s.stable else 'NO'}"
+        f" (worst radius {s.worst_radius:.6f} at m = {s.worst_mass:g} kg)"
+    )
+    if s.min_stable_mass is None:
+        lines.append(f"  smallest stable mass at h: none (unstable at M_max = {s.M_max:g} kg)")
+    elif s.min_stable_mass <= s.mass_search_floor:
+        lines.append(f"  smallest stable mass at h: stable down to {s.mass_search_floor:g} kg (search floor)")
+    else:
+        lines.append(f"  smallest stable mass at h: {s.min_stable_mass:.6g} kg")
+    lo, hi = s.step_search_range_s
+    if s.max_stable_step_s is None:
+        lines.append(f"  largest stable h at M_min: none (unstable even at h = {lo:g} s)")
+    elif s.max_stable_step_s >= hi:
+        lines.append(f"  largest stable h at M_min: >= {hi:g} s (search ceiling)")
+    else:
+        lines.append(f"  largest stable h at M_min: {s.max_stable_step_s:.6g} s")
+    return "\n".join(lines)
+
+
+def _cycle_text(c):
+    lines = [
+        "Cycle (Section IV-B, eq. 31)",
+        f"  T = {c.T:g} s (1/T = {c.cycle_frequency_hz:g} Hz), T0 = {c.T0:g} s, T - T0 = {c.amplification_time_s:g} s",
+        f"  Phi = {c.Phi:g}  ->  Psi = (Phi T + T0)/(T - T0) = {c.Psi:.6g}",
+    ]
+    if c.settling_s is not None:
+        lines.append(f"  estimator settling {c.settling_s:g} s")
+    if c.warnings:
+        lines += [f"  warning: {w}" for w in c.warnings]
+    else:
+        lines.append("  no rule broken")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- commands
+
+
+def _cmd_analyze(args):
+    from controller.design import SolverFailed, analyze
+
+    gains = parse_gains(args.gains)
+    try:
+        a = analyze(gains, args.mass[0], args.mass[1], rho=args.rho)
+    except SolverFailed as exc:
+        return _solver_failed(args, exc)
+    if args.json:
+        _emit_json(a.to_dict())
+    else:
+        print(_analysis_text(a))
+    if args.write_ssv:
+        if not a.certified:
+            raise UserError(f"not writing {args.write_ssv}: the gains are not certified ({a.reason})")
+        _write_ssv(args.write_ssv, a.gains, a.M_min, a.M_max, f"estimator gains certified for rho = {a.rho:.6g} 1/s")
+        if not args.json:
+            print(f"wrote {args.write_ssv}")
+    return 0 if a.certified else 1
+
+
+def _cmd_synthesize(args):
+    from controller.design import DesignInfeasible, SolverFailed, sample_analysis, synthesize
+
+    try:
+        s = synthesize(args.p, args.Kp, args.mass[0], args.mass[1], args.rho)
+    except SolverFailed as exc:
+        return _solver_failed(args, exc)
+    except DesignInfeasible as exc:
+        raise UserError(str(exc)) from None
+    sampled = sample_analysis(s.gains, s.M_min, s.M_max, args.step)
+    if args.json:
+        d = s.to_dict()
+        d["sampled"] = sampled.to_dict()
+        _emit_json(d)
+    else:
+        print(f"Synthesised gains for rho = {s.rho:g} 1/s over [{s.M_min:g}, {s.M_max:g}] kg, K_{s.p} = {s.K_p:g}:")
+        print("  gains  " + ",".join(repr(k) for k in s.gains))
+        print(_analysis_text(s.analysis))
+        print(_sampling_text(sampled))
+        if not sampled.stable:
+            print(f"warning: the sampled loop is unstable at h = {args.step:g} s; lower rho or the step")
+    if args.write_ssv:
+        _write_ssv(args.write_ssv, s.gains, s.M_min, s.M_max, f"estimator gains synthesised for rho = {s.rho:g} 1/s")
+        if not args.json:
+            print(f"wrote {args.write_ssv}")
+    return 0
+
+
+def _cmd_sample(args):
+    from controller.design import plot_spectral_radius, sample_analysis
+
+    gains = parse_gains(args.gains)
+    inertia = _arm_inertia(args.arm_inertia)
+    s = sample_analysis(gains, args.mass[0], args.mass[1], args.step, arm_inertia=inertia)
+    if args.plot:
+        try:
+            plot_spectral_radius(args.plot, gains, args.mass[0], args.mass[1], args.step, arm_inertia=inertia)
+        except OSError as exc:
+            raise UserError(f"cannot write {args.plot}: {exc.strerror or exc}") from None
+    if args.json:
+        d = s.to_dict()
+        if args.plot:
+            d["plot"] = args.plot
+        _emit_json(d)
+    else:
+        print(_sampling_text(s))
+        if args.plot:
+            print(f"wrote {args.plot}")
+    return 0 if s.stable else 1
+
+
+def _cmd_cycle(args):
+    from controller.design import cycle_check
+
+    c = cycle_check(args.T, args.T0, args.Phi, settling=args.settling, h=args.step)
+    if args.json:
+        _emit_json(c.to_dict())
+    else:
+        print(_cycle_text(c))
+    return 0
+
+
+def add_parser(subparsers, name, help_text):
+    """Register ``comanip design`` and its subcommands."""
+    parser = subparsers.add_parser(name, help=help_text, description="comanip design: " + help_text)
+    sub = parser.add_subparsers(dest="design_command", metavar="SUBCOMMAND")
+
+    def no_subcommand(args):
+        parser.print_help(sys.stderr)
+        return 2
+
+    parser.set_defaults(func=no_subcommand)
+
+    def mass(p):
+        p.add_argument("--mass", nargs=2, type=float, required=True, metavar=("MMIN", "MMAX"), help="mass range [kg]")
+
+    def out(p, ssv=False):
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+        if ssv:
+            p.add_argument("--write-ssv", metavar="FILE", help="write Controller.p, K_0..K_p, M_min, M_max as an SSV")
+
+    a = sub.add_parser("analyze", help="certify gains over a mass range (eq. 15): rho_max, P, ISS gain, settling")
+    a.add_argument("--gains", required=True, metavar="K0,K1[,..,Kp]", help="estimator gains, e.g. 1e5,-5")
+    mass(a)
+    a.add_argument("--rho", type=float, help="check this decay rate [1/s] and report the bounds at it")
+    out(a, ssv=True)
+    a.set_defaults(func=_cmd_analyze)
+
+    s = sub.add_parser("synthesize", help="gains K_0..K_{p-1} for a wanted rho (LMIs in Q = P^-1, Y = K Q)")
+    s.add_argument("--p", type=int, required=True, help="integrators per axis (1..5)")
+    s.add_argument("--Kp", type=float, required=True, help="the fixed top gain K_p (M_min + K_p > 0)")
+    mass(s)
+    s.add_argument("--rho", type=float, required=True, help="wanted decay rate [1/s] (settling bound 12/rho)")
+    s.add_argument("--step", type=float, default=1e-4, help="macro step h [s] for the sampled-loop check (1e-4)")
+    out(s, ssv=True)
+    s.set_defaults(func=_cmd_synthesize)
+
+    m = sub.add_parser("sample", help="stability of the sampled estimator loop at the macro step h")
+    m.add_argument("--gains", required=True, metavar="K0,..,Kp", help="estimator gains, e.g. 1e5,-5")
+    mass(m)
+    m.add_argument("--step", type=float, required=True, metavar="H", help="macro step h [s]")
+    m.add_argument(
+        "--arm-inertia", metavar="paper|KG[,KG]",
+        help="arm Cartesian inertia compensated one step late [kg]; 'paper': its eigenvalues at the paper's pose "
+        "(default: pure load)",
+    )  # fmt: skip
+    m.add_argument("--plot", metavar="FILE", help="write a PNG of the spectral radius against mass and h")
+    out(m)
+    m.set_defaults(func=_cmd_sample)
+
+    c = sub.add_parser("cycle", help="check T and T0 (human bandwidth, vibration, settling) and compute Psi")
+    c.add_argument("--T", type=float, required=True, help="cycle period [s]")
+    c.add_argument("--T0", type=float, required=True, help="estimation window [s]")
+    c.add_argument("--Phi", type=float, required=True, help="wanted average amplification")
+    c.add_argument("--settling", type=float, help="estimator settling time [s] (e.g. analyze's bound)")
+    c.add_argument("--step", type=float, help="macro step h [s]: T and T0 must be multiples of it")
+    out(c)
+    c.set_defaults(func=_cmd_cycle)
+    return parser

@@ -1,0 +1,196 @@
+"""Build the comanip FMUs from ``fmus/`` with pythonfmu.
+
+Each FMU carries in its resources the slave script, ``comanip_fmu_support.py``
+and private copies of the packages it runs (``plant``, and ``controller``
+without ``design``), so it needs nothing at run time but a Python 3 with the
+standard library.  A content hash of everything that goes in is stored in the
+FMU (``resources/comanip_build.json``); an FMU whose hash matches is not rebuilt.
+The pythonfmu builder imports the scripts, so it runs in a child process: the
+building process's ``sys.modules`` stays clean for loading the FMUs afterwards.
+
+On Linux the FMU's binary is comanip's FMI shim (``fmus/native``, compiled here
+with the C compiler) in front of pythonfmu's wrapper, which moves to
+``binaries/linux64/<id>.pythonfmu.so``: the shim returns fmi2Error for calls in
+which the slave logged an error, and loads libpython in hosts without Python.
+"""
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import FMU_SOURCES, REPO_ROOT
+
+__all__ = ["FmuSpec", "FMU_SPECS", "DEFAULT_FMU_DIR", "build_fmus", "build_fmu", "fmu_paths", "BuildError"]
+
+DEFAULT_FMU_DIR = REPO_ROOT / "build" / "fmus"
+STAMP = "resources/comanip_build.json"
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    model_identifier: str
+    script: str
+    packages: tuple
+    variable_step: bool  # canHandleVariableCommunicationStepSize, truthfully
+
+
+FMU_SPECS = {
+    "ComanipPlant": FmuSpec("ComanipPlant", "comanip_plant.py", ("plant",), True),
+    "ComanipHuman": FmuSpec("ComanipHuman", "comanip_human.py", ("plant",), True),
+    # the controller samples at its parameter h: another communication step is refused
+    "ComanipController": FmuSpec("ComanipController", "comanip_controller.py", ("plant", "controller"), False),
+}
+
+SUPPORT = "comanip_fmu_support.py"
+SHIM_SOURCE = FMU_SOURCES / "native" / "comanip_fmi2_shim.c"
+
+
+def _libpython():
+    """(path, soname) of the libpython this interpreter runs on; BuildError if it has none."""
+    import sysconfig
+
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not libdir or not soname:
+        raise BuildError("this Python has no shared libpython (built without --enable-shared); "
+                         "the FMU shim needs one to run in native hosts")
+    return str(Path(libdir) / soname), soname
+
+
+def _shim_command(output):
+    import fmpy
+
+    path, soname = _libpython()
+    include = Path(fmpy.__file__).parent / "c-code"
+    cc = os.environ.get("CC", "cc")
+    return [cc, "-shared", "-fPIC", "-O2", "-Wall", f"-I{include}", f'-DCOMANIP_LIBPYTHON_PATH="{path}"',
+            f'-DCOMANIP_LIBPYTHON_SONAME="{soname}"', "-o", str(output), str(SHIM_SOURCE), "-ldl"]
+
+
+def _install_shim(fmu, model_identifier, workdir):
+    """Rewrite ``fmu``: pythonfmu's linux64 binary -> <id>.pythonfmu.so, the compiled shim -> <id>.so."""
+    shim = Path(workdir) / f"{model_identifier}.so"
+    cmd = _shim_command(shim)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise BuildError(f"no C compiler ({cmd[0]}) to build the FMU shim; install gcc or set CC") from None
+    if proc.returncode != 0:
+        raise BuildError(f"compiling {SHIM_SOURCE.name} failed: {proc.stderr.strip().splitlines()[-1:]}")
+    binary = f"binaries/linux64/{model_identifier}.so"
+    rewritten = Path(workdir) / "with_shim.fmu"
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            name = f"binaries/linux64/{model_identifier}.pythonfmu.so" if item.filename == binary else item.filename
+            dst.writestr(name, data)
+        dst.write(shim, binary)
+    return rewritten
+
+
+def _package_files(name):
+    root = REPO_ROOT / name
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(REPO_ROOT)
+        if "__pycache__" in rel.parts or rel.parts[:2] == ("controller", "design"):
+            continue
+        yield rel, path
+
+
+def _inputs(spec):
+    files = [(Path("fmus") / spec.script, FMU_SOURCES / spec.script), (Path("fmus") / SUPPORT, FMU_SOURCES / SUPPORT)]
+    for pkg in spec.packages:
+        files.extend(_package_files(pkg))
+    files.append((Path("fmus/native") / SHIM_SOURCE.name, SHIM_SOURCE))
+    return files
+
+
+def content_hash(spec):
+    import pythonfmu
+
+    h = hashlib.sha256()
+    meta = [spec.model_identifier, spec.variable_step, pythonfmu.__version__, sys.version_info[:2], _libpython()]
+    h.update(json.dumps(meta).encode())
+    for rel, path in _inputs(spec):
+        h.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _stamp_of(fmu):
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return json.loads(z.read(STAMP)).get("hash")
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+_CHILD = r"""
+import sys
+from pythonfmu.builder import FmuBuilder
+script, dest, options = sys.argv[1], sys.argv[2], eval(sys.argv[3])
+FmuBuilder.build_FMU(script, dest=dest, project_files=sys.argv[4:], **options)
+"""
+
+
+def build_fmu(spec, out_dir, force=False):
+    """Build one FMU into ``out_dir``; returns (path, rebuilt)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / f"{spec.model_identifier}.fmu"
+    digest = content_hash(spec)
+    if not force and target.exists() and _stamp_of(target) == digest:
+        return target, False
+    with tempfile.TemporaryDirectory(prefix="comanip_build_") as tmp:
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
+        project = []
+        for rel, path in _inputs(spec):
+            if rel.parts[0] == "fmus":  # the script, the support module and the shim go elsewhere
+                continue
+            dest = stage / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, dest)
+        for pkg in spec.packages:
+            project.append(str(stage / pkg))
+        shutil.copy2(FMU_SOURCES / SUPPORT, stage / SUPPORT)
+        project.append(str(stage / SUPPORT))
+        (stage / "comanip_build.json").write_text(json.dumps({"hash": digest, "model": spec.model_identifier}))
+        project.append(str(stage / "comanip_build.json"))
+        script = stage / spec.script
+        shutil.copy2(FMU_SOURCES / spec.script, script)
+        built = Path(tmp) / target.name
+        options = {"canHandleVariableCommunicationStepSize": spec.variable_step, "canGetAndSetFMUstate": True}
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]))
+        proc = subprocess.run(
+            [sys.executable, "-c", _CHILD, str(script), str(built), repr(options), *project],
+            cwd=tmp, env=env, capture_output=True, text=True,
+        )
+        if proc.returncode != 0 or not built.exists():
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise BuildError(f"building {spec.model_identifier} from fmus/{spec.script} failed: {tail[0]}")
+        if sys.platform.startswith("linux"):
+            built = _install_shim(built, spec.model_identifier, tmp)
+        tmp_target = target.with_suffix(f".fmu.tmp-{os.getpid()}")
+        shutil.copy2(built, tmp_target)
+        os.replace(tmp_target, target)
+    return target, True
+
+
+def build_fmus(out_dir=DEFAULT_FMU_DIR, force=False, names=None):
+    """Build (or keep, if up to date) the FMUs; returns {model_identifier: (path, rebuilt)}."""
+    return {name: build_fmu(FMU_SPECS[name], out_dir, force) for name in (names or FMU_SPECS)}
+
+
+def fmu_paths(out_dir=DEFAULT_FMU_DIR):
+    """Paths of the built FMUs, building what is missing or stale."""
+    return {name: path for name, (path, _) in build_fmus(out_dir).items()}

@@ -1,0 +1,503 @@
+"""Fixed-step co-simulation master on fmpy.
+
+Time is k h with an integer k.  Gauss-Seidel (default, in the system's order:
+the samplers, then the plant) or Jacobi.  Each step, each FMU gets one set call
+and one get call per value type it has connected (Real, and Integer/Boolean only
+where such connections exist), straight through fmpy's ctypes bindings with
+arrays allocated once.
+
+A row of the result at t_k holds the outputs the last FMU in the order held its
+inputs from during [t_k, t_{k+1}): for Gauss-Seidel the earlier FMUs' outputs
+after their step from t_k and the last FMU's outputs at t_k; for Jacobi every
+FMU's outputs at t_k.  The last row (t_N) repeats the held outputs.
+"""
+
+import atexit
+import ctypes
+import os
+import shutil
+import signal
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .results import Result
+
+__all__ = ["CoSimulation", "SimulationError", "MasterOptions", "resolve_fmu"]
+
+
+class SimulationError(RuntimeError):
+    """An FMU failed or the run was interrupted; ``result`` holds what was simulated."""
+
+    def __init__(self, message, result=None):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class MasterOptions:
+    step_size: float = None  # default: the system's
+    stop_time: float = None
+    start_time: float = None
+    scheme: str = None  # gauss-seidel | jacobi (default: the system's, else gauss-seidel)
+    output_interval: int = 1
+    real_time: bool = False  # pace steps to wall time
+    progress: object = None  # callable(k, n) called every ~1 % of the run
+    parameters: dict = field(default_factory=dict)  # {'Component.name': value} over the system's
+
+
+def resolve_fmu(system, comp):
+    """Path of a component's FMU: the SSD's source, or, for comanip's own FMUs, the build (built if needed)."""
+    from .fmu_build import FMU_SPECS, fmu_paths
+
+    path = Path(system.base_dir or ".") / comp.source
+    if path.exists():
+        return path
+    stem = Path(comp.source).stem
+    if Path(comp.source).suffix == ".fmu" and stem in FMU_SPECS:
+        return fmu_paths()[stem]
+    raise FileNotFoundError(f"component {comp.name}: FMU {comp.source!r} not found (looked for {path})")
+
+
+_TYPES = {
+    "Real": (ctypes.c_double, "Real"),
+    "Integer": (ctypes.c_int, "Integer"),
+    "Boolean": (ctypes.c_int, "Boolean"),
+}
+
+
+# fmpy's native logger proxy keeps ONE global Python logger (the last one given to
+# addLoggerProxy); a logger per instance would leave the others dangling once
+# collected.  So there is one logger for the process, dispatching on the
+# componentEnvironment each instance's callbacks carry.
+_LOG_SINKS = {}
+_LOGGER = None
+_next_sink = iter(range(1, 1 << 62))
+
+
+def _dispatch(env, instance, status, category, message):
+    sink = _LOG_SINKS.get(env or 0)
+    text = message.decode("utf-8", "replace") if message else ""
+    if sink is not None:
+        sink[1].append((sink[0], status, text))
+
+
+def _callbacks_for(name, log):
+    """fmi2CallbackFunctions whose log messages land in ``log`` as (component, status, text)."""
+    global _LOGGER
+    from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+
+    if _LOGGER is None:
+        _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+    key = next(_next_sink)
+    _LOG_SINKS[key] = (name, log)
+    cb = fmi2CallbackFunctions()
+    cb.logger = _LOGGER
+    cb.allocateMemory = defaultCallbacks.allocateMemory
+    cb.freeMemory = defaultCallbacks.freeMemory
+    cb.componentEnvironment = key
+    addLoggerProxy(ctypes.byref(cb))
+    return cb
+
+
+_EXTRACTED = {}
+
+
+def _extracted(fmu_path):
+    """The folder an FMU is extracted to, once per process and FMU content.
+
+    pythonfmu caches the slave module in the shared interpreter; deleting the
+    folder of an earlier instance makes a later fmi2Instantiate of the same FMU
+    crash (seen with pythonfmu 0.7.0).  So folders are reused and removed only at
+    interpreter exit, after every instance has been freed.
+    """
+    from fmpy import extract
+
+    st = os.stat(fmu_path)
+    key = (os.path.realpath(fmu_path), st.st_size, st.st_mtime_ns)
+    folder = _EXTRACTED.get(key)
+    if folder is None or not os.path.isdir(folder):
+        if not _EXTRACTED:
+            atexit.register(_remove_extracted)
+        folder = _EXTRACTED[key] = extract(str(fmu_path), unzipdir=tempfile.mkdtemp(prefix="comanip_fmu_"))
+    return folder
+
+
+def _remove_extracted():
+    for folder in _EXTRACTED.values():
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+class _Instance:
+    """One loaded FMU: its variables by name, its value arrays for connected inputs and recorded outputs."""
+
+    def __init__(self, name, fmu_path, log):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.name = name
+        self.md = read_model_description(str(fmu_path))
+        if self.md.coSimulation is None:
+            raise SimulationError(f"component {name}: {fmu_path} is not a co-simulation FMU")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.unzipdir = _extracted(fmu_path)
+        self.messages = log
+
+        self.callbacks = _callbacks_for(name, log)
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=False)
+        f = self.fmu._functions
+        self.c_do_step = f["fmi2DoStep"]
+        self.c_get = {"Real": f["fmi2GetReal"], "Integer": f["fmi2GetInteger"], "Boolean": f["fmi2GetBoolean"]}
+        self.c_set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
+        self.component = self.fmu.component
+        self.inputs = {}  # type -> list of names
+        self.outputs = {}  # type -> list of names
+
+    def variable(self, name, where):
+        v = self.variables.get(name)
+        if v is None:
+            raise SimulationError(f"{where}: component {self.name} has no variable {name!r}")
+        return v
+
+    def freeze(self):
+        """Allocate the value arrays once the connected inputs and outputs are known."""
+        self.in_vr, self.in_val, self.out_vr, self.out_val = {}, {}, {}, {}
+        for kind, names in self.inputs.items():
+            ctype = _TYPES[kind][0]
+            self.in_vr[kind] = (ctypes.c_uint * len(names))(*[self.variables[n].valueReference for n in names])
+            self.in_val[kind] = (ctype * len(names))()
+        for kind, names in self.outputs.items():
+            ctype = _TYPES[kind][0]
+            self.out_vr[kind] = (ctypes.c_uint * len(names))(*[self.variables[n].valueReference for n in names])
+            self.out_val[kind] = (ctype * len(names))()
+
+    def set_parameter(self, name, value, where):
+        v = self.variable(name, where)
+        if v.causality not in ("parameter", "input") or v.variability == "constant":
+            raise SimulationError(f"{where}: {self.name}.{name} is a {v.causality}, not a parameter")
+        try:
+            if v.type == "Real":
+                self.fmu.setReal([v.valueReference], [float(value)])
+            elif v.type == "Integer":
+                if float(value) != int(float(value)):
+                    raise ValueError
+                self.fmu.setInteger([v.valueReference], [int(float(value))])
+            elif v.type == "Boolean":
+                self.fmu.setBoolean([v.valueReference], [bool(value)])
+            else:
+                raise SimulationError(f"{where}: {self.name}.{name} has unsupported type {v.type}")
+        except (TypeError, ValueError):
+            raise SimulationError(f"{where}: {self.name}.{name} = {value!r} is not a valid {v.type}") from None
+
+
+def _raw(function):
+    """The same C function without argtypes (arguments must be ctypes objects or float/int)."""
+    proto = ctypes.CFUNCTYPE(ctypes.c_int)
+    f = proto(ctypes.cast(function, ctypes.c_void_p).value)
+    f.argtypes = None
+    return f
+
+
+class CoSimulation:
+    """Load a System's FMUs, co-simulate, free.  Use as a context manager or call ``close``."""
+
+    def __init__(self, system, options=None):
+        self.system = system
+        self.options = options or MasterOptions()
+        self.log = []
+        self.instances = {}
+        self.closed = False
+        try:
+            self._load()
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ setup
+    def _load(self):
+        sysm, opt = self.system, self.options
+        self.h = opt.step_size or sysm.step_size
+        if not self.h or self.h <= 0:
+            raise SimulationError("no macro step: the system has no step size and none was given")
+        self.t0 = opt.start_time if opt.start_time is not None else (sysm.start_time or 0.0)
+        stop = opt.stop_time if opt.stop_time is not None else sysm.stop_time
+        if stop is None or stop <= self.t0:
+            raise SimulationError(f"stop time {stop!r} must be after the start time {self.t0!r}")
+        self.n_steps = int(round((stop - self.t0) / self.h))
+        self.scheme = opt.scheme or sysm.scheme or "gauss-seidel"
+        if self.scheme not in ("gauss-seidel", "jacobi"):
+            raise SimulationError(f"scheme {self.scheme!r}: gauss-seidel or jacobi")
+        order = sysm.order or list(sysm.components)
+        for name in order:
+            comp = sysm.components[name]
+            self.instances[name] = _Instance(name, resolve_fmu(sysm, comp), self.log)
+        self.order = [self.instances[n] for n in order]
+        self._plan_connections()
+        for inst in self.order:
+            inst.freeze()
+        self._build_transfers()
+        self._initialise()
+
+    def _plan_connections(self):
+        sysm = self.system
+        for i, c in enumerate(sysm.connections):
+            where = f"connection {i} ({c.start_element}.{c.start_connector} -> {c.end_element}.{c.end_connector})"
+            for el in (c.start_element, c.end_element):
+                if el not in self.instances:
+                    raise SimulationError(f"{where}: no component {el!r}")
+            src = self.instances[c.start_element].variable(c.start_connector, where)
+            dst = self.instances[c.end_element].variable(c.end_connector, where)
+            if src.causality not in ("output",) or dst.causality not in ("input",):
+                raise SimulationError(f"{where}: must go from an output to an input "
+                                      f"(is {src.causality} -> {dst.causality})")
+            if src.type not in _TYPES or dst.type != src.type:
+                raise SimulationError(f"{where}: type {src.type} -> {dst.type} is not supported")
+            if (c.factor is not None or c.offset is not None) and src.type != "Real":
+                raise SimulationError(f"{where}: a LinearTransformation needs Real connectors")
+            dst_inputs = self.instances[c.end_element].inputs.setdefault(dst.type, [])
+            if c.end_connector in dst_inputs:
+                raise SimulationError(f"{where}: input {c.end_element}.{c.end_connector} is driven twice")
+            dst_inputs.append(c.end_connector)
+        # record every output of every component (Real; Integer/Boolean as numbers)
+        for inst in self.instances.values():
+            for v in inst.md.modelVariables:
+                if v.causality == "output" and v.type in _TYPES:
+                    inst.outputs.setdefault(v.type, []).append(v.name)
+
+    def _build_transfers(self):
+        """For each instance and type: [(dst index, src array, src index, factor, offset)]."""
+        for inst in self.order:
+            inst.transfers = {}
+        for c in self.system.connections:
+            src, dst = self.instances[c.start_element], self.instances[c.end_element]
+            kind = src.variables[c.start_connector].type
+            si = src.outputs[kind].index(c.start_connector)
+            di = dst.inputs[kind].index(c.end_connector)
+            dst.transfers.setdefault(kind, []).append((di, src.out_val[kind], si, c.factor, c.offset))
+        self.columns = ["time"]
+        self.record = []
+        for inst in (self.instances[name] for name in self.system.components):  # columns in SSD order
+            for kind in ("Real", "Integer", "Boolean"):
+                for n in inst.outputs.get(kind, []):
+                    self.columns.append(f"{inst.name}.{n}")
+                if kind in inst.out_val:
+                    self.record.append(inst.out_val[kind])
+
+    def _initialise(self):
+        params = dict(self.system.parameters)
+        params.update(self.options.parameters)
+        per = {}
+        for key, value in params.items():
+            comp, _, name = key.partition(".")
+            if comp not in self.instances or not name:
+                raise SimulationError(f"parameter {key!r}: no component {comp!r} "
+                                      f"(components: {', '.join(self.instances)})")
+            per.setdefault(comp, []).append((name, value))
+        for inst in self.order:
+            inst.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + self.n_steps * self.h)
+            inst.fmu.enterInitializationMode()
+            for name, value in per.get(inst.name, []):
+                inst.set_parameter(name, value, f"parameter {inst.name}.{name}")
+        # exchange start values so inputs are consistent, then leave initialisation
+        for inst in self.order:
+            self._call(inst, "get")
+        for inst in self.order:
+            self._call(inst, "set")
+        for inst in self.order:
+            try:
+                inst.fmu.exitInitializationMode()
+            except Exception as exc:
+                raise SimulationError(self._failure(inst, "fmi2ExitInitializationMode", exc)) from None
+            self._call(inst, "get")
+
+    # --------------------------------------------------------------- stepping
+    def _failure(self, inst, what, status):
+        msgs = [m for (n, s, m) in self.log if n == inst.name and s >= 3] or [m for (n, s, m) in self.log
+                                                                              if n == inst.name]
+        detail = msgs[-1] if msgs else f"status {status}"
+        return f"{inst.name}: {what} failed: {detail}"
+
+    def _call(self, inst, what):
+        """One set (inputs from their sources) or get (all outputs) per value type."""
+        if what == "set":
+            for kind, plan in inst.transfers.items():
+                vals = inst.in_val[kind]
+                for di, src, si, factor, offset in plan:
+                    v = src[si]
+                    if factor is not None:
+                        v = v * factor + offset
+                    vals[di] = v
+                st = inst.c_set[kind](inst.component, inst.in_vr[kind], len(vals), vals)
+                if st > 1:
+                    raise SimulationError(self._failure(inst, f"fmi2Set{kind}", st))
+        else:
+            for kind, vals in inst.out_val.items():
+                st = inst.c_get[kind](inst.component, inst.out_vr[kind], len(vals), vals)
+                if st > 1:
+                    raise SimulationError(self._failure(inst, f"fmi2Get{kind}", st))
+
+    def _stepper(self, inst, with_get=True):
+        """A closure doing set + doStep (+ get) for one instance on the hot path; raises SimulationError.
+
+        The C functions are called through prototypes without argtypes and with
+        ready-made ctypes arguments: fmpy's checked bindings cost ~0.8 us more
+        per call, and a step makes nine such calls.
+        """
+        comp = ctypes.c_void_p(inst.component)
+        do_step = _raw(inst.c_do_step)
+        sets = []
+        for kind, plan in inst.transfers.items():
+            vals = inst.in_val[kind]
+            simple = all(f is None for (_, _, _, f, _) in plan)
+            sets.append((_raw(inst.c_set[kind]), inst.in_vr[kind], ctypes.c_size_t(len(vals)), vals,
+                         tuple((di, src, si) for di, src, si, _, _ in plan), None if simple else plan, kind))
+        gets = [(_raw(inst.c_get[kind]), inst.out_vr[kind], ctypes.c_size_t(len(vals)), vals, kind)
+                for kind, vals in inst.out_val.items()] if with_get else []
+        failure = self._failure
+        c_double = ctypes.c_double
+        c_h = c_double(self.h)
+
+        def step(t, h):
+            for c_set, vr, n, vals, plain, plan, kind in sets:
+                if plan is None:
+                    for di, src, si in plain:
+                        vals[di] = src[si]
+                else:
+                    for di, src, si, factor, offset in plan:
+                        v = src[si]
+                        vals[di] = v if factor is None else v * factor + offset
+                if c_set(comp, vr, n, vals) > 1:
+                    raise SimulationError(failure(inst, f"fmi2Set{kind} at t = {t:.6g} s", "error"))
+            st = do_step(comp, c_double(t), c_h if h == c_h.value else c_double(h), 1)
+            if st > 1:
+                raise SimulationError(failure(inst, f"fmi2DoStep at t = {t:.6g} s", st))
+            for c_get, vr, n, vals, kind in gets:
+                if c_get(comp, vr, n, vals) > 1:
+                    raise SimulationError(failure(inst, f"fmi2Get{kind} at t = {t:.6g} s", "error"))
+
+        return step
+
+    def run(self):
+        """Co-simulate; returns a Result.  On failure or Ctrl-C raises SimulationError with the partial Result."""
+        n, h, t0 = self.n_steps, self.h, self.t0
+        every = max(1, int(self.options.output_interval))
+        rows = []
+        record = self.record
+        order = self.order
+        jacobi = self.scheme == "jacobi"
+        head, last = order[:-1], order[-1]
+        steppers = getters = last_step = None
+        progress = self.options.progress
+        tick = max(1, n // 100)
+        pace = self.options.real_time
+        overruns = 0
+        wall0 = time.perf_counter()
+        k = 0
+        error = None
+        interrupted = False
+        previous = signal.getsignal(signal.SIGINT)
+
+        def row(t):
+            r = [t]
+            for arr in record:
+                r.extend(arr)
+            return r
+
+        try:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        except ValueError:  # not the main thread
+            previous = None
+        try:
+            if jacobi:
+                steppers = [self._stepper(inst, with_get=False) for inst in order]
+                getters = [self._stepper_get(inst) for inst in order]
+            else:
+                steppers = [self._stepper(inst) for inst in head]
+                last_step = self._stepper(last)
+            for k in range(n):
+                t = t0 + k * h
+                if jacobi:
+                    if k % every == 0:
+                        rows.append(row(t))
+                    for step in steppers:
+                        step(t, h)
+                    for get in getters:
+                        get(t)
+                else:
+                    for step in steppers:
+                        step(t, h)
+                    if k % every == 0:
+                        rows.append(row(t))
+                    last_step(t, h)
+                if progress is not None and k % tick == 0:
+                    progress(k, n)
+                if pace:
+                    ahead = (k + 1) * h - (time.perf_counter() - wall0)
+                    if ahead > 0:
+                        time.sleep(ahead)
+                    elif ahead < -h:
+                        overruns += 1
+            k = n
+        except SimulationError as exc:
+            error = str(exc)
+        except KeyboardInterrupt:
+            interrupted = True
+            error = f"interrupted at t = {t0 + k * h:.6g} s (step {k} of {n})"
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+        wall = time.perf_counter() - wall0
+        rows.append(row(t0 + k * h))
+        info = {"steps": k, "wall_time_s": wall, "h": h, "scheme": self.scheme,
+                "real_time_factor": (k * h) / wall if wall > 0 else float("inf"), "overruns": overruns,
+                "complete": error is None}
+        result = Result(self.columns, np.array(rows, dtype=float), info)
+        if error is not None:
+            info["error"] = error
+            info["interrupted"] = interrupted
+            raise SimulationError(error, result)
+        if progress is not None:
+            progress(n, n)
+        return result
+
+    def _stepper_get(self, inst):
+        def get(t):
+            try:
+                self._call(inst, "get")
+            except SimulationError as exc:
+                raise SimulationError(f"{exc} at t = {t:.6g} s") from None
+
+        return get
+
+    # ---------------------------------------------------------------- teardown
+    def close(self):
+        """Terminate and free every instance (results must already be on disk)."""
+        if self.closed:
+            return
+        self.closed = True
+        for inst in self.instances.values():
+            try:
+                inst.fmu.terminate()
+            except Exception:
+                pass
+            try:
+                inst.fmu.freeInstance()
+            except Exception:
+                pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _env_flag(name):
+    return os.environ.get(name, "") not in ("", "0")
