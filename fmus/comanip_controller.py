@@ -19,7 +19,7 @@ _spec = importlib.util.spec_from_file_location(
 )
 support = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(support)
-_private = support.load_private(_HERE, ("plant", "controller"))
+_private = support.load_private(os.path.join(_HERE, "comanip_private"), ("plant", "controller"))
 plant, controller = _private["plant"], _private["controller"]
 
 INPUTS = {
@@ -47,6 +47,7 @@ class ComanipController(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        support.forget_module(__name__)
         for name, (default, unit, text) in controller.parameters.CONTROLLER_PARAMETERS.items():
             setattr(self, name, default)
             tunable = name in TUNABLE

@@ -17,8 +17,8 @@ from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
 
-__all__ = ["load_private", "declare", "add_unit_definitions", "RealWithUnit", "BASE_UNITS", "fast_get_real",
-           "fast_set_real"]
+__all__ = ["load_private", "forget_module", "declare", "add_unit_definitions", "RealWithUnit", "BASE_UNITS",
+           "fast_get_real", "fast_set_real"]
 
 # SI base-unit exponents of every unit the comanip FMUs use.
 BASE_UNITS = {
@@ -94,6 +94,18 @@ def load_private(resources, names=("plant", "controller")):
     return loaded
 
 
+def forget_module(name):
+    """Drop the slave script's module from sys.modules once it is instantiated.
+
+    pythonfmu imports the script by name in the shared interpreter; a cached
+    module from an earlier, since-deleted extraction folder makes the next
+    fmi2Instantiate of that FMU crash (seen with pythonfmu 0.7.0 under fmpy's
+    simulate_fmu, which deletes its folder).  Without the cache each instance
+    imports the script, and the code, from its own resources.
+    """
+    sys.modules.pop(name, None)
+
+
 _CAUSALITY = {
     "parameter": Fmi2Causality.parameter,
     "input": Fmi2Causality.input,
@@ -159,9 +171,11 @@ def _plan(slave, vrs, for_set):
 
 def fast_get_real(slave, vrs):
     """Drop-in for Fmi2Slave.get_real."""
+    if not vrs:
+        return []
     last = slave.__dict__.get("_fast_real_get")
     getter = last[1] if last is not None and last[0] == vrs else _plan(slave, vrs, False)
-    return list(getter(slave)) if vrs else []
+    return list(getter(slave))
 
 
 def fast_set_real(slave, vrs, values):

@@ -18,7 +18,7 @@ _spec = importlib.util.spec_from_file_location(
 )
 support = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(support)
-plant = support.load_private(_HERE, ("plant",))["plant"]
+plant = support.load_private(os.path.join(_HERE, "comanip_private"), ("plant",))["plant"]
 
 INPUTS = {
     "x": ("m", "load position seen by the operator, x"),
@@ -40,6 +40,7 @@ class ComanipHuman(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        support.forget_module(__name__)
         for name, (default, unit, text) in plant.parameters.HUMAN_PARAMETERS.items():
             setattr(self, name, default)
             tunable = name in TUNABLE

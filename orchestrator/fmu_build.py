@@ -1,8 +1,8 @@
 """Build the comanip FMUs from ``fmus/`` with pythonfmu.
 
 Each FMU carries in its resources the slave script, ``comanip_fmu_support.py``
-and private copies of the packages it runs (``plant``, and ``controller``
-without ``design``), so it needs nothing at run time but a Python 3 with the
+and, under ``comanip_private/``, private copies of the packages it runs
+(``plant``, and ``controller`` without ``design``), so it needs nothing at run time but a Python 3 with the
 standard library.  A content hash of everything that goes in is stored in the
 FMU (``resources/comanip_build.json``); an FMU whose hash matches is not rebuilt.
 The pythonfmu builder imports the scripts, so it runs in a child process: the
@@ -53,6 +53,7 @@ FMU_SPECS = {
 }
 
 SUPPORT = "comanip_fmu_support.py"
+PRIVATE = "comanip_private"  # resources/comanip_private/{plant,controller}: not importable by the host by accident
 SHIM_SOURCE = FMU_SOURCES / "native" / "comanip_fmi2_shim.c"
 
 
@@ -157,11 +158,10 @@ def build_fmu(spec, out_dir, force=False):
         for rel, path in _inputs(spec):
             if rel.parts[0] == "fmus":  # the script, the support module and the shim go elsewhere
                 continue
-            dest = stage / rel
+            dest = stage / PRIVATE / rel
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(path, dest)
-        for pkg in spec.packages:
-            project.append(str(stage / pkg))
+        project.append(str(stage / PRIVATE))
         shutil.copy2(FMU_SOURCES / SUPPORT, stage / SUPPORT)
         project.append(str(stage / SUPPORT))
         (stage / "comanip_build.json").write_text(json.dumps({"hash": digest, "model": spec.model_identifier}))

@@ -197,8 +197,12 @@ class _Instance:
 
 
 def _raw(function):
-    """The same C function without argtypes (arguments must be ctypes objects or float/int)."""
-    proto = ctypes.CFUNCTYPE(ctypes.c_int)
+    """The same C function without argtypes (arguments must be ctypes objects or ints), keeping the GIL.
+
+    Keeping the GIL (a PYFUNCTYPE prototype) saves the release/re-acquire round
+    trip per call that a Python FMU's wrapper would undo at once anyway.
+    """
+    proto = ctypes.PYFUNCTYPE(ctypes.c_int)
     f = proto(ctypes.cast(function, ctypes.c_void_p).value)
     f.argtypes = None
     return f

@@ -55,10 +55,20 @@ class ArmPlant:
 
     def step(self, t, h, tau1, tau2, fx, fy):
         """Advance over [t, t + h] with tau [N m] and F_H [N] held; returns the new state."""
-        mass_law, f = self.mass_law, self.dynamics
         q1, q2, w1, w2 = self.th1, self.th2, self.dth1, self.dth2
         n = self.substeps
         dt = h / n
+        try:
+            q1, q2, w1, w2 = self._rk4(t, dt, n, q1, q2, w1, w2, tau1, tau2, fx, fy)
+        except (ValueError, OverflowError, ZeroDivisionError) as exc:  # sin(inf), exp overflow, singular inertia
+            raise PlantDiverged(f"plant state diverged in the step at t = {t!r} s ({exc})") from None
+        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(w1) and math.isfinite(w2)):
+            raise PlantDiverged(f"plant state is not finite after the step at t = {t!r} s")
+        self.th1, self.th2, self.dth1, self.dth2 = q1, q2, w1, w2
+        return (q1, q2, w1, w2)
+
+    def _rk4(self, t, dt, n, q1, q2, w1, w2, tau1, tau2, fx, fy):
+        mass_law, f = self.mass_law, self.dynamics
         half = 0.5 * dt
         for i in range(n):
             ts = t + i * dt
@@ -77,8 +87,5 @@ class ArmPlant:
             q2 += s * (w2 + 2.0 * (w2b + w2c) + w2d)
             w1 += s * (a1 + 2.0 * (a2 + a3) + a4)
             w2 += s * (b1 + 2.0 * (b2 + b3) + b4)
-        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(w1) and math.isfinite(w2)):
-            raise PlantDiverged(f"plant state is not finite after the step at t = {t!r} s")
-        self.th1, self.th2, self.dth1, self.dth2 = q1, q2, w1, w2
-        return (q1, q2, w1, w2)
+        return q1, q2, w1, w2
 

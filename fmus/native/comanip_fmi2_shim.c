@@ -8,7 +8,10 @@
  *     do_step() returning False to fmi2Discard, and ignores what Python-side
  *     initialisation decides.  The comanip slaves report an error by logging a
  *     message with status fmi2Error; a call during which such a message was
- *     logged returns fmi2Error here (never a better status).
+ *     logged returns fmi2Error here (never a better status).  So that this works
+ *     whatever the host asks for, the wrapper always logs; the shim passes on
+ *     warnings and errors always, and OK-status messages only while the host
+ *     has logging on (fmi2Instantiate's loggingOn, fmi2SetDebugLogging).
  *  2. libpython for native hosts.  pythonfmu's wrapper expects the Python C API
  *     to be loaded already (true under a Python host, not under a C/C++ one,
  *     where it fails with "undefined symbol: _Py_NoneStruct").  Before loading
@@ -41,6 +44,7 @@ typedef struct {
     fmi2CallbackFunctions mine; /* what the wrapper gets: our logger */
     char *name;
     int error_logged;
+    int logging_on; /* what the host asked for */
 } Shim;
 
 /* ---- the wrapped library ------------------------------------------------ */
@@ -129,7 +133,7 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instanceName, f
     if (status == fmi2Error || status == fmi2Fatal) {
         s->error_logged = 1;
     }
-    if (s->user.logger == NULL) {
+    if (s->user.logger == NULL || (status == fmi2OK && !s->logging_on)) {
         return;
     }
     char buffer[8192];
@@ -186,7 +190,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->mine.logger = shim_logger;
     s->mine.componentEnvironment = s;
     s->name = strdup(instanceName ? instanceName : "");
-    s->inner = p_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, loggingOn);
+    s->logging_on = loggingOn;
+    s->inner = p_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->mine, visible, fmi2True);
     if (s->inner == NULL) {
         free(s->name);
         free(s);
@@ -208,7 +213,13 @@ void fmi2FreeInstance(fmi2Component c)
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[])
 {
-    CALL(c, p_fmi2SetDebugLogging(s_->inner, on, n, cats));
+    /* the wrapper keeps logging (errors must reach the shim); the shim filters */
+    (void)n;
+    (void)cats;
+    if (c != NULL) {
+        SHIM(c)->logging_on = on;
+    }
+    CALL(c, p_fmi2SetDebugLogging(s_->inner, fmi2True, 0, NULL));
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
