@@ -109,7 +109,7 @@ def run_modes(system, modes, args, parameters):
     for mode in modes:
         params = dict(system.parameters)
         params.update(parameters)
-        if "Controller" in system.components and not args.hil_mode_fixed:
+        if "Controller" in system.components:
             params["Controller.mode"] = MODES[mode]
         final, partial = out / f"{mode}.csv", out / f"{mode}.partial.csv"
         for stale in (final, partial):
@@ -194,7 +194,6 @@ def run(args):
         raise UserError(f"--stop-time {args.stop_time}: must be > 0")
     if args.step is not None and args.step <= 0:
         raise UserError(f"--step {args.step}: must be > 0")
-    args.hil_mode_fixed = False
     with load_system(args) as system:
         parameters = {}
         for ssv in args.ssv:
