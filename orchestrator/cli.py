@@ -1,4 +1,4 @@
-"""The ``comanip`` command line.
+"""comanip: co-simulate, design and exchange the human-robot co-manipulation scheme.
 
 Each command lives in its own module with ``add_parser(subparsers)``; errors a
 user can cause end as one line on stderr and exit status 2, never a traceback.
@@ -7,6 +7,8 @@ user can cause end as one line on stderr and exit status 2, never a traceback.
 import argparse
 import importlib
 import sys
+
+from .errors import UserError
 
 __all__ = ["main", "UserError"]
 
@@ -17,10 +19,6 @@ COMMANDS = {
     "design": ("orchestrator.cli_design", "LMI analysis/synthesis of the estimator, sampling and cycle checks"),
     "target": ("orchestrator.cli_target", "serve the controller to a hardware-in-the-loop bridge"),
 }
-
-
-class UserError(Exception):
-    """An error the user caused: printed as one line, exit status 2."""
 
 
 def build_parser():

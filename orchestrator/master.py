@@ -406,6 +406,12 @@ class CoSimulation:
         error = None
         interrupted = False
         previous = signal.getsignal(signal.SIGINT)
+        stop = []
+
+        def on_sigint(signum, frame):
+            # Never raise inside an FMU's Python code (pythonfmu would turn it into fmi2Fatal):
+            # note the request and stop between steps.
+            stop.append(signum)
 
         def row(t):
             r = [t]
@@ -414,7 +420,7 @@ class CoSimulation:
             return r
 
         try:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGINT, on_sigint)
         except ValueError:  # not the main thread
             previous = None
         try:
@@ -439,6 +445,8 @@ class CoSimulation:
                     if k % every == 0:
                         rows.append(row(t))
                     last_step(t, h)
+                if stop:
+                    raise KeyboardInterrupt
                 if progress is not None and k % tick == 0:
                     progress(k, n)
                 if pace:
@@ -452,6 +460,7 @@ class CoSimulation:
             error = str(exc)
         except KeyboardInterrupt:
             interrupted = True
+            k = k + 1 if stop else k  # a flagged stop comes after step k completed
             error = f"interrupted at t = {t0 + k * h:.6g} s (step {k} of {n})"
         finally:
             if previous is not None:

@@ -46,11 +46,11 @@ class Result:
 
     @classmethod
     def from_csv(cls, path):
-        import fmpy.util
-
-        arr = fmpy.util.read_csv(str(path), comments="#")
-        names = list(arr.dtype.names)
-        data = np.column_stack([arr[n].astype(float) for n in names]) if len(arr) else np.zeros((0, len(names)))
+        """Read a CSV written by ``to_csv`` (complete or partial: '#' lines are skipped)."""
+        with open(path) as f:
+            lines = [line for line in f if not line.startswith("#")]
+        names = [n.strip().strip('"') for n in lines[0].split(",")]
+        data = np.loadtxt(lines[1:], delimiter=",", ndmin=2) if len(lines) > 1 else np.zeros((0, len(names)))
         return cls(names, data)
 
 
