@@ -156,14 +156,33 @@ def load_system(args):
         path = args.ssp or SSP_DIR / "comanip.ssd"
     if not Path(path).exists():
         raise UserError(f"{path}: no such file")
-    try:
-        if Path(path).suffix == ".ssp":
-            from .ssp_archive import open_ssp
+    if Path(path).suffix == ".ssp":
+        from .ssp_archive import open_ssp
 
-            return open_ssp(path)
+        return _Checked(open_ssp(path))
+    try:
         return _Plain(read_ssd(path))
     except SSPError as exc:
         raise UserError(str(exc)) from None
+
+
+class _Checked:
+    """Enter a context whose SSPError (a bad archive) becomes a UserError."""
+
+    def __init__(self, cm):
+        self.cm = cm
+
+    def __enter__(self):
+        from .cli import UserError
+        from .ssd import SSPError
+
+        try:
+            return self.cm.__enter__()
+        except SSPError as exc:
+            raise UserError(str(exc)) from None
+
+    def __exit__(self, *exc):
+        return self.cm.__exit__(*exc)
 
 
 class _Plain:

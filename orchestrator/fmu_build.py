@@ -93,8 +93,9 @@ def _install_shim(fmu, model_identifier, workdir):
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
             data = src.read(item.filename)
-            name = f"binaries/linux64/{model_identifier}.pythonfmu.so" if item.filename == binary else item.filename
-            dst.writestr(name, data)
+            if item.filename == binary:
+                item.filename = f"binaries/linux64/{model_identifier}.pythonfmu.so"
+            dst.writestr(item, data, compress_type=zipfile.ZIP_DEFLATED)
         dst.write(shim, binary)
     return rewritten
 
@@ -122,7 +123,7 @@ def content_hash(spec):
     h = hashlib.sha256()
     meta = [spec.model_identifier, spec.variable_step, pythonfmu.__version__, sys.version_info[:2], _libpython()]
     h.update(json.dumps(meta).encode())
-    for rel, path in _inputs(spec):
+    for rel, path in [*_inputs(spec), (Path("orchestrator/fmu_build.py"), Path(__file__))]:  # and how we build
         h.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 

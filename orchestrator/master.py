@@ -59,7 +59,7 @@ def resolve_fmu(system, comp):
     stem = Path(comp.source).stem
     if Path(comp.source).suffix == ".fmu" and stem in FMU_SPECS:
         return fmu_paths()[stem]
-    raise FileNotFoundError(f"component {comp.name}: FMU {comp.source!r} not found (looked for {path})")
+    raise SimulationError(f"component {comp.name}: FMU {comp.source!r} not found (looked for {path})")
 
 
 _TYPES = {
@@ -240,7 +240,13 @@ class CoSimulation:
         order = sysm.order or list(sysm.components)
         for name in order:
             comp = sysm.components[name]
-            self.instances[name] = _Instance(name, resolve_fmu(sysm, comp), self.log)
+            path = resolve_fmu(sysm, comp)
+            try:
+                self.instances[name] = _Instance(name, path, self.log)
+            except SimulationError:
+                raise
+            except Exception as exc:  # fmpy: unreadable model description, missing binary, failed instantiate
+                raise SimulationError(f"component {name}: cannot load {path}: {exc}") from None
         self.order = [self.instances[n] for n in order]
         self._plan_connections()
         for inst in self.order:

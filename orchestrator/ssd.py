@@ -86,6 +86,7 @@ class System:
     base_dir: Path = None
     units: dict = field(default_factory=dict)  # unit name -> {base unit: exponent}
     ssd_path: Path = None
+    description: str = None
 
 
 def BASE_UNITS_OF(unit):
@@ -196,7 +197,8 @@ def read_ssd(path):
     sys_el = root.find(_q(SSD_NS, "System"))
     if sys_el is None:
         raise SSPError(f"{path}: no System element")
-    system = System(name=sys_el.get("name") or root.get("name") or path.stem, base_dir=base_dir, ssd_path=path)
+    system = System(name=sys_el.get("name") or root.get("name") or path.stem, base_dir=base_dir, ssd_path=path,
+                    description=sys_el.get("description"))
     if _parse_connectors(sys_el, path, "System"):
         raise SSPError(_where(path, "System/Connectors") + ": system-level connectors are not supported")
     if sys_el.find(_q(SSD_NS, "SignalDictionaries")) is not None:

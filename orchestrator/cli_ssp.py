@@ -1,0 +1,77 @@
+"""``comanip ssp``: pack, validate and unpack SSP archives."""
+
+from pathlib import Path
+
+__all__ = ["add_parser"]
+
+
+def add_parser(sub, name, help_text):
+    p = sub.add_parser(name, help=help_text, description=help_text)
+    ssp = p.add_subparsers(dest="ssp_command", metavar="SUBCOMMAND")
+    pk = ssp.add_parser("pack", help="write an .ssp archive of the system (SSD + FMUs + parameter sets)")
+    pk.add_argument("--out", type=Path, default=Path("comanip.ssp"), help="archive to write (default comanip.ssp)")
+    pk.add_argument("--ssd", type=Path, default=None, help="system description (default ssp/comanip.ssd)")
+    pk.set_defaults(func=run_pack)
+    va = ssp.add_parser("validate", help="check an .ssp or .ssd against the SSP 1.0 XSDs and semantic rules")
+    va.add_argument("file", type=Path)
+    va.set_defaults(func=run_validate)
+    up = ssp.add_parser("unpack", help="extract an .ssp archive safely into a folder")
+    up.add_argument("file", type=Path)
+    up.add_argument("folder", type=Path)
+    up.set_defaults(func=run_unpack)
+    rp = ssp.add_parser("repack", help="zip an unpacked archive folder back into an .ssp")
+    rp.add_argument("folder", type=Path)
+    rp.add_argument("--out", type=Path, required=True)
+    rp.set_defaults(func=run_repack)
+    p.set_defaults(func=lambda args: p.print_help() or 2)
+
+
+def run_pack(args):
+    from . import SSP_DIR
+    from .errors import UserError
+    from .fmu_build import BuildError
+    from .master import SimulationError
+    from .ssd import SSPError
+    from .ssp_archive import pack, validate
+
+    try:
+        out = pack(args.out, ssd=args.ssd or SSP_DIR / "comanip.ssd")
+    except (SSPError, BuildError, SimulationError) as exc:
+        raise UserError(str(exc)) from None
+    problems = validate(out)
+    print(f"wrote {out} ({out.stat().st_size} bytes); validation: {'ok' if not problems else problems}")
+    return 0 if not problems else 1
+
+
+def run_validate(args):
+    from .ssp_archive import validate
+
+    problems = validate(args.file)
+    for p in problems:
+        print(p)
+    print(f"{args.file}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
+    return 0 if not problems else 1
+
+
+def run_unpack(args):
+    from .errors import UserError
+    from .ssd import SSPError
+    from .ssp_archive import unpack
+
+    try:
+        print(unpack(args.file, args.folder))
+    except SSPError as exc:
+        raise UserError(str(exc)) from None
+    return 0
+
+
+def run_repack(args):
+    from .errors import UserError
+    from .ssd import SSPError
+    from .ssp_archive import repack
+
+    try:
+        print(repack(args.folder, args.out))
+    except SSPError as exc:
+        raise UserError(str(exc)) from None
+    return 0

@@ -1,0 +1,339 @@
+"""SSP exchange: pack/validate/run, unpack/repack, foreign SSDs, unsupported features, a malformed gallery."""
+
+import shutil
+import subprocess
+import sys
+import tempfile
+import textwrap
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import SSP_DIR
+from orchestrator.master import CoSimulation, MasterOptions, SimulationError
+from orchestrator.ssd import SSPError, read_ssd, ssd_text
+from orchestrator.ssp_archive import TEMP_PREFIX, open_ssp, pack, repack, unpack, validate
+from orchestrator.system import write_ssp_folder
+
+COMANIP = [sys.executable, "-m", "orchestrator.cli"]
+
+
+def leftovers():
+    return sorted(p.name for p in Path(tempfile.gettempdir()).glob(TEMP_PREFIX + "*"))
+
+
+@pytest.fixture(scope="module")
+def archive(fmus, tmp_path_factory):
+    return pack(tmp_path_factory.mktemp("ssp") / "comanip.ssp")
+
+
+def run(system, stop=0.05, **kw):
+    with CoSimulation(system, MasterOptions(stop_time=stop, **kw)) as sim:
+        return sim.run()
+
+
+def test_committed_ssp_folder_is_what_the_generator_writes(fmus, tmp_path):
+    write_ssp_folder(tmp_path, fmus)
+    for path in sorted(tmp_path.iterdir()):
+        assert path.read_text() == (SSP_DIR / path.name).read_text(), f"ssp/{path.name} is stale: " \
+            "run python -m orchestrator.system"
+
+
+def test_repository_ssd_is_valid(fmus):
+    assert validate(SSP_DIR / "comanip.ssd") == []
+
+
+def test_pack_validate_run_round_trip(archive, fmus):
+    before = leftovers()
+    assert validate(archive) == []
+    with zipfile.ZipFile(archive) as z:
+        names = set(z.namelist())
+    assert {"SystemStructure.ssd", "resources/ComanipPlant.fmu", "resources/paper.ssv"} <= names
+    with open_ssp(archive) as system:
+        packed = run(system)
+    plain = run(read_ssd(SSP_DIR / "comanip.ssd"))
+    assert packed.names == plain.names and np.array_equal(packed.data, plain.data)
+    assert leftovers() == before
+
+
+def test_unpack_repack_gives_an_equivalent_system(archive, tmp_path):
+    folder = unpack(archive, tmp_path / "unpacked")
+    again = repack(folder, tmp_path / "again.ssp")
+    assert validate(again) == []
+    with open_ssp(archive) as a, open_ssp(again) as b:
+        assert list(a.components) == list(b.components)
+        for name in a.components:
+            assert a.components[name].connectors == b.components[name].connectors
+            assert a.components[name].source == b.components[name].source
+        assert a.connections == b.connections
+        assert a.parameters == b.parameters
+        assert (a.step_size, a.stop_time, a.order) == (b.step_size, b.stop_time, b.order)
+
+
+def test_cli_pack_and_validate(fmus, tmp_path):
+    out = subprocess.run([*COMANIP, "ssp", "pack", "--out", str(tmp_path / "c.ssp")], capture_output=True, text=True)
+    assert out.returncode == 0 and "validation: ok" in out.stdout, out.stderr
+    out = subprocess.run([*COMANIP, "ssp", "validate", str(tmp_path / "c.ssp")], capture_output=True, text=True)
+    assert out.returncode == 0 and "valid" in out.stdout
+
+
+# ------------------------------------------------------------ foreign-style SSDs
+
+
+def _system_variant(tmp_path, edit, name="variant.ssd"):
+    """The repository SSD with ``edit(text) -> text`` applied, FMUs and SSVs beside it."""
+    res = tmp_path / "resources"
+    res.mkdir(exist_ok=True)
+    from orchestrator.fmu_build import fmu_paths
+
+    for ident, path in fmu_paths().items():
+        shutil.copy2(path, res / f"{ident}.fmu")
+    for ssv in SSP_DIR.glob("*.ssv"):
+        shutil.copy2(ssv, tmp_path / ssv.name)
+    text = edit((SSP_DIR / "comanip.ssd").read_text())
+    (tmp_path / name).write_text(text)
+    return tmp_path / name
+
+
+def test_components_in_any_order_and_inline_component_binding(fmus, tmp_path):
+    system = read_ssd(SSP_DIR / "comanip.ssd")
+    system.components = dict(reversed(list(system.components.items())))
+    # bind one parameter inline on the system after the SSV: Phi = 1
+    text = ssd_text(system, parameter_sources=["paper.ssv"], inline_parameters={"Controller.Phi": 1.0})
+    for ssv in SSP_DIR.glob("*.ssv"):
+        shutil.copy2(ssv, tmp_path / ssv.name)
+    (tmp_path / "resources").mkdir()
+    for ident, path in fmus.items():
+        shutil.copy2(path, tmp_path / "resources" / f"{ident}.fmu")
+    (tmp_path / "reordered.ssd").write_text(text)
+    assert validate(tmp_path / "reordered.ssd") == []
+    reordered = read_ssd(tmp_path / "reordered.ssd")
+    assert list(reordered.components) == ["Controller", "Human", "Plant"]
+    assert reordered.parameters["Controller.Phi"] == 1.0
+    r = run(reordered, stop=0.03)
+    amp = r["Controller.phase"] == 1
+    assert np.allclose(r["Controller.F_R_x"][amp], 3.0 * r["Controller.F_hat_x"][amp])  # Psi(Phi = 1) = 3
+
+
+def test_linear_transformation_on_a_connection(fmus, tmp_path):
+    identity = _system_variant(tmp_path, lambda t: t.replace(
+        'endElement="Controller" endConnector="q1" />',
+        'endElement="Controller" endConnector="q1">\n      <ssc:LinearTransformation factor="1.0" offset="0.0" />\n'
+        '    </ssd:Connection>'), "identity.ssd")
+    shifted = _system_variant(tmp_path, lambda t: t.replace(
+        'endElement="Controller" endConnector="q1" />',
+        'endElement="Controller" endConnector="q1">\n      <ssc:LinearTransformation factor="1.0" offset="0.01" />\n'
+        '    </ssd:Connection>'), "shifted.ssd")
+    base = run(read_ssd(SSP_DIR / "comanip.ssd"), stop=0.02)
+    same = run(read_ssd(identity), stop=0.02)
+    moved = run(read_ssd(shifted), stop=0.02)
+    assert read_ssd(shifted).connections[2].offset == 0.01
+    assert np.array_equal(base.data, same.data)
+    assert not np.array_equal(base["Controller.tau1"], moved["Controller.tau1"])
+
+
+COUNTER = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Integer, Boolean, Real, Fmi2Initial, Fmi2Variability
+
+
+class CountingSource(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.n = 0
+        self.odd = False
+        d = Fmi2Variability.discrete
+        self.register_variable(Integer("n", causality=Fmi2Causality.output, variability=d, initial=Fmi2Initial.exact))
+        self.register_variable(Boolean("odd", causality=Fmi2Causality.output, variability=d,
+                                       initial=Fmi2Initial.exact))
+
+    def do_step(self, t, h):
+        self.n += 1
+        self.odd = bool(self.n % 2)
+        return True
+'''
+
+SINK = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Integer, Boolean, Real, Fmi2Initial, Fmi2Variability
+
+
+class CountingSink(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.k = 0
+        self.flag = False
+        self.y = 0.0
+        d = Fmi2Variability.discrete
+        self.register_variable(Integer("k", causality=Fmi2Causality.input, variability=d))
+        self.register_variable(Boolean("flag", causality=Fmi2Causality.input, variability=d))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, initial=Fmi2Initial.exact))
+
+    def do_step(self, t, h):
+        self.y = self.k + (0.5 if self.flag else 0.0)
+        return True
+'''
+
+
+def test_integer_and_boolean_connections(tmp_path):
+    from pythonfmu.builder import FmuBuilder
+
+    res = tmp_path / "resources"
+    res.mkdir()
+    for script, text in (("ssp_test_counting_source.py", COUNTER), ("ssp_test_counting_sink.py", SINK)):
+        (tmp_path / script).write_text(text)
+        subprocess.run([sys.executable, "-c", "import sys; from pythonfmu.builder import FmuBuilder; "
+                        "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])", str(tmp_path / script), str(res)],
+                       check=True, capture_output=True)
+    assert FmuBuilder  # the builder is importable here too
+    ssd = textwrap.dedent('''\
+        <?xml version="1.0" encoding="UTF-8"?>
+        <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+            xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="counting">
+          <ssd:System name="counting">
+            <ssd:Elements>
+              <ssd:Component name="Sink" source="resources/CountingSink.fmu" />
+              <ssd:Component name="Source" source="resources/CountingSource.fmu" />
+            </ssd:Elements>
+            <ssd:Connections>
+              <ssd:Connection startElement="Source" startConnector="n" endElement="Sink" endConnector="k" />
+              <ssd:Connection startElement="Source" startConnector="odd" endElement="Sink" endConnector="flag" />
+            </ssd:Connections>
+          </ssd:System>
+          <ssd:DefaultExperiment startTime="0" stopTime="0.5" />
+        </ssd:SystemStructureDescription>
+        ''')
+    (tmp_path / "counting.ssd").write_text(ssd)
+    system = read_ssd(tmp_path / "counting.ssd")
+    r = run(system, stop=0.5, step_size=0.1, scheme="jacobi")
+    # Jacobi: the sink sees the source's outputs of the previous communication point
+    assert list(r["Source.n"]) == [0, 1, 2, 3, 4, 5]
+    assert list(r["Sink.y"]) == [0.0, 0.0, 1.5, 2.0, 3.5, 4.0]
+
+
+@pytest.mark.parametrize("fragment, words", [
+    ('<ssd:SignalDictionaries><ssd:SignalDictionary name="d" /></ssd:SignalDictionaries>', "signal dictionaries"),
+    ('<ssd:Connectors><ssd:Connector name="u" kind="input"><ssc:Real /></ssd:Connector></ssd:Connectors>',
+     "system-level connectors"),
+])
+def test_unsupported_features_are_named(tmp_path, fragment, words):
+    anchor = "<ssd:ParameterBindings>"
+    path = _system_variant(tmp_path, lambda t: t.replace(anchor, fragment + anchor))
+    with pytest.raises(SSPError, match=words):
+        read_ssd(path)
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ('<ssd:Component name="Human"', '<ssd:System name="Nested" /><ssd:Component name="Human"',
+     "element kind 'System' is not supported"),
+    ('<ssd:ParameterBinding source="paper.ssv" />',
+     '<ssd:ParameterBinding source="paper.ssv"><ssd:ParameterMapping /></ssd:ParameterBinding>',
+     "ParameterMapping is not supported"),
+    ('endElement="Human" endConnector="x" />',
+     'endElement="Human" endConnector="x"><ssc:BooleanMappingTransformation /></ssd:Connection>',
+     "BooleanMappingTransformation is not supported"),
+])
+def test_more_unsupported_features(tmp_path, old, new, words):
+    path = _system_variant(tmp_path, lambda t: t.replace(old, new, 1))
+    with pytest.raises(SSPError, match=words):
+        read_ssd(path)
+
+
+# ------------------------------------------------------------ malformed gallery
+
+
+def _archive_with(tmp_path, entries, base=None):
+    """An .ssp whose entries are the packed archive's (or none) plus ``entries`` ({name: bytes or ZipInfo})."""
+    out = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(out, "w") as z:
+        if base is not None:
+            with zipfile.ZipFile(base) as src:
+                for info in src.infolist():
+                    if info.filename not in entries:
+                        z.writestr(info, src.read(info.filename))
+        for name, data in entries.items():
+            z.writestr(name, data)
+    return out
+
+
+def _ssd_of(archive):
+    with zipfile.ZipFile(archive) as z:
+        return z.read("SystemStructure.ssd").decode()
+
+
+BILLION_LAUGHS = ('<?xml version="1.0"?>\n<!DOCTYPE lolz [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;&lol;&lol;">]>\n'
+                  '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"'
+                  ' version="1.0" name="&lol2;"><ssd:System name="s" /></ssd:SystemStructureDescription>')
+
+
+def _gallery(archive):
+    ssd = _ssd_of(archive)
+    return {
+        "broken XML": ({"SystemStructure.ssd": ssd[: len(ssd) // 2]}, "malformed XML"),
+        "unknown element": ({"SystemStructure.ssd": ssd.replace('startElement="Human"', 'startElement="Ghost"', 1)},
+                            "'Ghost' is not a component"),
+        "missing FMU": ({"SystemStructure.ssd": ssd.replace("resources/ComanipHuman.fmu", "resources/Nobody.fmu")},
+                        "FMU 'resources/Nobody.fmu' not found"),
+        "missing connector": ({"SystemStructure.ssd": ssd.replace('endConnector="F_H_x"', 'endConnector="F_Q"', 1)},
+                              "has no connector 'F_Q'"),
+        "type mismatch": ({"SystemStructure.ssd": ssd.replace(
+            '<ssd:Connector name="tau1" kind="input">\n            <ssc:Real unit="N.m" />',
+            '<ssd:Connector name="tau1" kind="input">\n            <ssc:Integer />', 1)},
+            "connector 'tau1' is Integer but the FMU says Real"),
+        "unit mismatch": ({"SystemStructure.ssd": ssd.replace(
+            'startElement="Plant" startConnector="q1"', 'startElement="Plant" startConnector="x"', 1)},
+            "unit mismatch 'm' -> 'rad'"),
+        "zip slip": ({"../evil.txt": b"x"}, "would land outside the extraction folder"),
+        "absolute path": ({"/tmp/comanip-evil.txt": b"x"}, "is an absolute path"),
+        "entity expansion": ({"SystemStructure.ssd": BILLION_LAUGHS}, "DOCTYPE/ENTITY declarations are not allowed"),
+    }
+
+
+CASES = ["broken XML", "unknown element", "missing FMU", "missing connector", "type mismatch", "unit mismatch",
+         "zip slip", "absolute path", "entity expansion"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_malformed_gallery_validate(archive, tmp_path, case):
+    entries, words = _gallery(archive)[case]
+    bad = _archive_with(tmp_path, entries, base=archive)
+    before = leftovers()
+    problems = validate(bad)
+    assert any(words in p for p in problems), problems
+    assert leftovers() == before
+    assert not Path("/tmp/comanip-evil.txt").exists() and not (tmp_path.parent / "evil.txt").exists()
+
+
+@pytest.mark.parametrize("case", ["broken XML", "zip slip", "absolute path", "entity expansion", "missing FMU",
+                                  "unknown element"])
+def test_malformed_gallery_run_is_a_clear_error(archive, tmp_path, case):
+    entries, words = _gallery(archive)[case]
+    bad = _archive_with(tmp_path, entries, base=archive)
+    before = leftovers()
+    out = subprocess.run([*COMANIP, "run", "--ssp", str(bad), "--stop-time", "0.001", "--mode", "es", "--no-plots",
+                          "--out", str(tmp_path / "out")], capture_output=True, text=True)
+    assert out.returncode != 0
+    assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    key = {"unknown element": "no component 'Ghost'", "missing FMU": "not found"}.get(case, words)
+    assert key in out.stderr
+    assert leftovers() == before
+    assert not (tmp_path / "out" / "es.csv").exists()
+
+
+def test_symlink_and_oversized_entries(archive, tmp_path, monkeypatch):
+    import orchestrator.ssp_archive as sa
+
+    link = zipfile.ZipInfo("resources/link")
+    link.create_system = 3
+    link.external_attr = (0o120777 << 16)
+    bad = _archive_with(tmp_path, {link: "/etc/passwd"}, base=archive)
+    assert any("symbolic link" in p for p in validate(bad))
+    monkeypatch.setattr(sa, "MAX_ENTRY_BYTES", 1000)
+    assert any("larger than 1000 bytes" in p for p in validate(archive))
+
+
+def test_master_rejects_what_validate_reports(archive, tmp_path):
+    entries, _ = _gallery(archive)["unknown element"]
+    bad = _archive_with(tmp_path, entries, base=archive)
+    with open_ssp(bad) as system, pytest.raises(SimulationError, match="no component 'Ghost'"):
+        run(system)
