@@ -9,16 +9,18 @@
   ``add_unit_definitions`` adds the FMI 2.0 ``UnitDefinitions`` they need.
 """
 
+import copy
 import importlib
 import operator
 import os
 import sys
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
 
-__all__ = ["load_private", "forget_module", "declare", "add_unit_definitions", "RealWithUnit", "BASE_UNITS",
-           "fast_get_real", "fast_set_real"]
+__all__ = ["ComanipSlave", "load_private", "forget_module", "declare", "add_unit_definitions", "RealWithUnit",
+           "BASE_UNITS", "fast_get_real", "fast_set_real"]
 
 # SI base-unit exponents of every unit the comanip FMUs use.
 BASE_UNITS = {
@@ -193,3 +195,96 @@ def fast_set_real(slave, vrs, values):
             setter(value)
         else:
             slave.__dict__[name] = value
+
+
+class ComanipSlave(Fmi2Slave):
+    """What the comanip slaves share: their variables from tables, units, errors, state, fast get/set.
+
+    A slave script binds this class to the name ``Fmi2Slave`` and derives its model
+    class from it: pythonfmu finds the model class by the text
+    ``class <Name>(Fmi2Slave):``.  Subclasses set the tables and write
+    ``initialise()`` (build ``self.core`` from the parameters; raise one of
+    ``INIT_ERRORS`` for a bad value) and ``step(t, h)`` (return False after
+    logging an error).  Errors are logged with status fmi2Error, which comanip's
+    FMI shim turns into the call's return status.
+    """
+
+    author = "comanip"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-4)
+    PARAMETERS = {}  # name -> (default, unit, description)
+    TUNABLE = ()  # parameters that may change during a run
+    INPUTS = {}  # name -> (unit, description)
+    OUTPUTS = {}
+    OUTPUT_VARIABILITY = "discrete"
+    INIT_ERRORS = ()
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        forget_module(type(self).__module__)
+        for name, (default, unit, text) in self.PARAMETERS.items():
+            setattr(self, name, default)
+            tunable = name in self.TUNABLE
+            declare(self, name, "parameter", "tunable" if tunable else "fixed", unit, text,
+                    integer=isinstance(default, int), setter=self._tunable_setter(name) if tunable else None)
+        for name, (unit, text) in self.INPUTS.items():
+            setattr(self, name, 0.0)
+            declare(self, name, "input", "continuous", unit, text)
+        for name, (unit, text) in self.OUTPUTS.items():
+            setattr(self, name, 0.0)
+            declare(self, name, "output", self.OUTPUT_VARIABILITY, unit, text)
+        self.t_start = 0.0
+        self.core = None
+        self.init_error = None
+        self.changed = False  # a tunable parameter was set since the last step
+
+    get_real = fast_get_real
+    set_real = fast_set_real
+
+    def to_xml(self, model_options=None):
+        return add_unit_definitions(super().to_xml(model_options or {}), self)
+
+    def _tunable_setter(self, name):
+        def set_value(value):
+            setattr(self, name, value)
+            self.changed = True
+
+        return set_value
+
+    def parameter_values(self):
+        return {name: getattr(self, name) for name in self.PARAMETERS}
+
+    def error(self, message):
+        """Log ``message`` as an error of this instance (the call returns fmi2Error)."""
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.t_start = start_time
+
+    def exit_initialization_mode(self):
+        try:
+            self.initialise()
+        except self.INIT_ERRORS as exc:
+            self.init_error = str(exc)
+            self.error(self.init_error)
+        self.changed = False
+
+    def do_step(self, current_time, step_size):
+        if self.init_error is not None:
+            self.error(f"not initialised: {self.init_error}")
+            return False
+        return self.step(current_time, step_size)
+
+    def initialise(self):
+        raise NotImplementedError
+
+    def step(self, current_time, step_size):
+        raise NotImplementedError
+
+    def _get_fmu_state(self):
+        return {"vars": super()._get_fmu_state(), "core": copy.deepcopy(self.core), "t_start": self.t_start}
+
+    def _set_fmu_state(self, state):
+        super()._set_fmu_state(state["vars"])
+        self.core = copy.deepcopy(state["core"])
+        self.t_start = state["t_start"]
+        self.changed = False
