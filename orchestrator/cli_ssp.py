@@ -53,25 +53,24 @@ def run_validate(args):
     return 0 if not problems else 1
 
 
-def run_unpack(args):
+def _as_user_error(action):
     from .errors import UserError
     from .ssd import SSPError
-    from .ssp_archive import unpack
 
     try:
-        print(unpack(args.file, args.folder))
+        print(action())
     except SSPError as exc:
         raise UserError(str(exc)) from None
     return 0
+
+
+def run_unpack(args):
+    from .ssp_archive import unpack
+
+    return _as_user_error(lambda: unpack(args.file, args.folder))
 
 
 def run_repack(args):
-    from .errors import UserError
-    from .ssd import SSPError
     from .ssp_archive import repack
 
-    try:
-        print(repack(args.folder, args.out))
-    except SSPError as exc:
-        raise UserError(str(exc)) from None
-    return 0
+    return _as_user_error(lambda: repack(args.folder, args.out))
