@@ -50,6 +50,8 @@ FMU_SPECS = {
     "ComanipHuman": FmuSpec("ComanipHuman", "comanip_human.py", ("plant",), True),
     # the controller samples at its parameter h: another communication step is refused
     "ComanipController": FmuSpec("ComanipController", "comanip_controller.py", ("plant", "controller"), False),
+    # the HIL bridge: the controller's face, the controller on an external target (controller/hil_protocol.py)
+    "ComanipBridge": FmuSpec("ComanipBridge", "comanip_bridge.py", ("plant", "controller"), False),
 }
 
 SUPPORT = "comanip_fmu_support.py"
