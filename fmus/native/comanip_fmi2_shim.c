@@ -18,6 +18,17 @@
  *     the wrapper the shim checks whether the process already has Python; if
  *     not, it loads the libpython the FMU was built against, RTLD_GLOBAL, from
  *     its build-time path and then by soname (LD_LIBRARY_PATH, ld.so.cache).
+ *     pythonfmu's wrapper then calls Py_Initialize() with Python's default
+ *     program name "python3", and Python derives its prefix (where the standard
+ *     library is) from the first "python3" on PATH: in a native host on a
+ *     machine whose PATH has another Python 3 (e.g. /usr/bin/python3 beside the
+ *     pyenv/conda Python the FMU was built with), the interpreter comes up
+ *     with that Python's library and the slave fails ("No module named 'math'").
+ *     So, when Python is not initialised yet and the user has not set
+ *     PYTHONHOME, the shim points the interpreter at the installation of the
+ *     libpython actually loaded: Py_SetProgramName(<prefix>/bin/pythonX.Y) if
+ *     that file exists, and Py_SetPythonHome(<prefix>), where <prefix> is the
+ *     folder above that libpython's lib folder holding lib/pythonX.Y/os.py.
  *
  * Build: gcc -shared -fPIC -O2 -I<fmi2 headers> -DCOMANIP_LIBPYTHON_PATH=... \
  *        -DCOMANIP_LIBPYTHON_SONAME=... comanip_fmi2_shim.c -ldl
@@ -28,6 +39,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <wchar.h>
 
 #include "fmi2Functions.h"
 
@@ -66,22 +80,129 @@ static char load_error[1024] = "";
 #define DECLARE_POINTER(f) static f##TYPE *p_##f = NULL;
 INNER_FUNCTIONS(DECLARE_POINTER)
 
+/* ---- the embedded interpreter's home ---------------------------------------- */
+
+typedef int PyIsInitializedTYPE(void);
+typedef const char *PyGetVersionTYPE(void);
+typedef wchar_t *PyDecodeLocaleTYPE(const char *, size_t *);
+typedef void PySetWideStringTYPE(const wchar_t *);
+
+static int is_file(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
+/* The installation prefix of the libpython at lib_path: the nearest folder above
+ * it (up to two levels: <prefix>/lib/, <prefix>/lib/<multiarch>/) that holds
+ * lib/pythonX.Y/os.py or lib64/pythonX.Y/os.py.  0 if there is none. */
+static int python_prefix(const char *lib_path, const char *xy, char *prefix, size_t size)
+{
+    char dir[4096];
+    if (snprintf(dir, sizeof dir, "%s", lib_path) >= (int)sizeof dir) {
+        return 0;
+    }
+    for (int level = 0; level < 3; ++level) {
+        char *slash = strrchr(dir, '/');
+        if (slash == NULL || slash == dir) {
+            return 0;
+        }
+        *slash = '\0'; /* level 0: the lib folder; then its parent, grandparent */
+        if (level == 0) {
+            continue;
+        }
+        static const char *const libdirs[] = {"lib", "lib64"};
+        for (size_t i = 0; i < sizeof libdirs / sizeof libdirs[0]; ++i) {
+            char landmark[4300];
+            snprintf(landmark, sizeof landmark, "%s/%s/python%s/os.py", dir, libdirs[i], xy);
+            if (is_file(landmark)) {
+                return snprintf(prefix, size, "%s", dir) < (int)size;
+            }
+        }
+    }
+    return 0;
+}
+
+/* Before pythonfmu's wrapper initialises Python: make the interpreter use the
+ * installation of the loaded libpython, not whatever "python3" is first on PATH.
+ * Does nothing if Python is initialised already or PYTHONHOME is set. */
+static void point_python_home(void)
+{
+    PyIsInitializedTYPE *is_initialized = (PyIsInitializedTYPE *)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    PyGetVersionTYPE *get_version = (PyGetVersionTYPE *)dlsym(RTLD_DEFAULT, "Py_GetVersion");
+    PyDecodeLocaleTYPE *decode = (PyDecodeLocaleTYPE *)dlsym(RTLD_DEFAULT, "Py_DecodeLocale");
+    PySetWideStringTYPE *set_home = (PySetWideStringTYPE *)dlsym(RTLD_DEFAULT, "Py_SetPythonHome");
+    PySetWideStringTYPE *set_program = (PySetWideStringTYPE *)dlsym(RTLD_DEFAULT, "Py_SetProgramName");
+    if (is_initialized == NULL || is_initialized() || get_version == NULL || decode == NULL) {
+        return;
+    }
+    const char *home = getenv("PYTHONHOME");
+    if (home != NULL && home[0] != '\0') {
+        return; /* the user's choice */
+    }
+    Dl_info info;
+    if (!dladdr((void *)is_initialized, &info) || info.dli_fname == NULL) {
+        return;
+    }
+    char xy[16]; /* "3.11" from "3.11.7 (main, ...)" */
+    const char *version = get_version();
+    size_t n = 0;
+    for (int dots = 0; version[n] != '\0' && n + 1 < sizeof xy; ++n) {
+        if (version[n] == '.' && ++dots == 2) {
+            break;
+        }
+        if (version[n] == ' ') {
+            break;
+        }
+        xy[n] = version[n];
+    }
+    xy[n] = '\0';
+    char lib_path[4096], prefix[4096];
+    const char *lib = info.dli_fname;
+    if (realpath(info.dli_fname, lib_path) != NULL) {
+        lib = lib_path;
+    }
+    if (!python_prefix(lib, xy, prefix, sizeof prefix)) {
+        return; /* an unusual layout: leave Python to its own search */
+    }
+    /* Python keeps these pointers: they are never freed */
+    char program[4200];
+    snprintf(program, sizeof program, "%s/bin/python%s", prefix, xy);
+    if (set_program != NULL && access(program, X_OK) == 0) {
+        wchar_t *w = decode(program, NULL);
+        if (w != NULL) {
+            set_program(w);
+        }
+    }
+    if (set_home != NULL) {
+        wchar_t *w = decode(prefix, NULL);
+        if (w != NULL) {
+            set_home(w);
+        }
+    }
+}
+
 static int ensure_python(void)
 {
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL) {
-        return 1; /* a Python host (or a preloaded libpython): use it */
+        point_python_home(); /* a Python host (initialised: nothing to do) or a preloaded libpython */
+        return 1;
     }
     if (dlopen(COMANIP_LIBPYTHON_PATH, RTLD_NOW | RTLD_GLOBAL) != NULL) {
+        point_python_home();
         return 1;
     }
     const char *first = dlerror();
+    char first_copy[512];
+    snprintf(first_copy, sizeof first_copy, "%s", first ? first : "not found");
     if (dlopen(COMANIP_LIBPYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL) != NULL) {
+        point_python_home();
         return 1;
     }
     snprintf(load_error, sizeof load_error,
              "cannot load the Python library the FMU was built for (%s): %s; "
              "install that Python or put its lib folder on LD_LIBRARY_PATH",
-             COMANIP_LIBPYTHON_PATH, first ? first : "not found");
+             COMANIP_LIBPYTHON_PATH, first_copy);
     return 0;
 }
 

@@ -1,0 +1,309 @@
+"""The FMUs in native (C/C++) hosts that have no Python of their own, without LD_PRELOAD.
+
+(a) A minimal C host (tests/native/fmi2_host.c, built here with gcc) drives the
+controller FMU from recorded plant outputs, in a clean environment; its outputs
+must equal the numerical core's and fmpy's bit for bit.  The shim in front of
+pythonfmu's wrapper loads libpython and points the embedded interpreter at the
+installation the FMU was built with; the tests cover a foreign ``python3`` first
+on PATH (which used to take the interpreter's stdlib) and the soname fallback.
+(b) The ``ecos`` command-line host (from ecospy) runs the packed .ssp headless.
+"""
+
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from orchestrator.closed_loop import OUTPUTS, simulate_closed_loop
+from tests.fmu_driver import Driven
+from tests.native.hostrun import clean_env, run_host
+from tests.native.hosts_common import STEPS, H, jacobi_reference, make_archive
+
+NATIVE = Path(__file__).parent / "native"
+SHIM_SOURCE = Path(__file__).parent.parent / "fmus" / "native" / "comanip_fmi2_shim.c"
+CTRL_STEPS = 3000  # 0.3 s: 30 estimate/amplify cycles
+INPUTS = ("q1", "q2", "dq1", "dq2")
+CTRL_OUTPUTS = OUTPUTS["Controller"]
+
+
+def _fmi_include():
+    import fmpy
+
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def _needed(path):
+    """DT_NEEDED entries of an ELF file (readelf comes with gcc's binutils)."""
+    out = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True, check=True).stdout
+    return [line.split("[", 1)[1].rstrip("]") for line in out.splitlines() if "(NEEDED)" in line]
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc to build the native test host")
+    exe = tmp_path_factory.mktemp("native_host") / "fmi2_host"
+    subprocess.run(["gcc", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{_fmi_include()}", "-o", str(exe),
+                    str(NATIVE / "fmi2_host.c"), "-ldl"], check=True, capture_output=True, text=True)
+    return exe
+
+
+@pytest.fixture(scope="module")
+def controller(fmus, tmp_path_factory):
+    """The controller FMU extracted: (folder, model description)."""
+    folder = tmp_path_factory.mktemp("controller_fmu")
+    with zipfile.ZipFile(fmus["ComanipController"]) as z:
+        z.extractall(folder)
+    return folder, read_model_description(str(fmus["ComanipController"]))
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """The core closed loop (Gauss-Seidel) and a CSV of the plant outputs the controller samples."""
+    core = simulate_closed_loop(stop_time=CTRL_STEPS * H)
+    path = tmp_path_factory.mktemp("recorded") / "inputs.csv"
+    table = np.column_stack([core[f"Plant.{n}"][:CTRL_STEPS] for n in INPUTS])
+    path.write_text(",".join(INPUTS) + "\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in table)
+                    + "\n")
+    return core, path
+
+
+def _run_native(host, folder, md, inputs_csv, out_csv, env, binary=None, steps=CTRL_STEPS):
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    binary = binary or folder / "binaries" / "linux64" / "ComanipController.so"
+    cmd = [host, binary, folder, md.guid, repr(H), ",".join(str(vr[n]) for n in INPUTS),
+           ",".join(str(vr[n]) for n in CTRL_OUTPUTS), inputs_csv, out_csv]
+
+    def complete():
+        return out_csv.exists() and len(out_csv.read_text().splitlines()) == steps + 1
+
+    run = run_host(cmd, [out_csv], complete, env=env, timeout=120)
+    return run, (np.loadtxt(out_csv, delimiter=",", skiprows=1, ndmin=2) if complete() else None)
+
+
+def _short_inputs(recorded, tmp_path, steps):
+    path = tmp_path / "inputs_short.csv"
+    path.write_text("\n".join(recorded[1].read_text().splitlines()[:steps + 1]) + "\n")
+    return path
+
+
+def test_host_and_shim_do_not_link_python(host, controller):
+    folder, _ = controller
+    assert not any("python" in n for n in _needed(host)), _needed(host)
+    shim = folder / "binaries" / "linux64" / "ComanipController.so"
+    assert not any("python" in n for n in _needed(shim))  # it dlopens libpython at run time
+    env = clean_env()
+    assert not [k for k in env if k.startswith(("LD_", "PYTHON"))]
+
+
+def test_controller_in_native_host_equals_core_and_fmpy(host, controller, recorded, tmp_path):
+    folder, md = controller
+    core, inputs = recorded
+    out = tmp_path / "native.csv"
+    run, got = _run_native(host, folder, md, inputs, out, clean_env())
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert f"{CTRL_STEPS} steps" in run.stderr
+    assert np.array_equal(got[:, 0], np.arange(CTRL_STEPS) * H)
+    want = np.column_stack([core[f"Controller.{n}"][:CTRL_STEPS] for n in CTRL_OUTPUTS])
+    assert np.array_equal(got[:, 1:], want), np.abs(got[:, 1:] - want).max()  # bit for bit
+    d = Driven(str(folder), unzipdir=str(folder))  # the same extracted FMU, through fmpy in this process
+    try:
+        via_fmpy = d.run({n: core[f"Plant.{n}"][:CTRL_STEPS] for n in INPUTS}, list(CTRL_OUTPUTS))
+    finally:
+        d.close()
+    assert np.array_equal(got[:, 1:], via_fmpy)
+    assert set(np.unique(got[:, 1 + CTRL_OUTPUTS.index("phase")])) == {0.0, 1.0}  # both phases ran
+
+
+def test_native_host_ignores_a_foreign_python3_on_path(host, controller, recorded, tmp_path):
+    """A 'python3' earlier on PATH with its own lib/python3.X/os.py must not become the interpreter's home.
+
+    Without the shim's Py_SetPythonHome the embedded interpreter (pythonfmu calls
+    Py_Initialize with program name "python3") took this prefix and died with
+    "No module named 'encodings'" (here) or "No module named 'math'" (with
+    Debian's /usr/bin/python3 first on PATH and a pyenv-built FMU).
+    """
+    folder, md = controller
+    xy = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    fake = tmp_path / "foreign"
+    (fake / "bin").mkdir(parents=True)
+    (fake / "lib" / f"python{xy}" / "lib-dynload").mkdir(parents=True)
+    (fake / "lib" / f"python{xy}" / "os.py").write_text("")
+    python3 = fake / "bin" / "python3"
+    python3.write_text("#!/bin/sh\nexit 1\n")
+    python3.chmod(python3.stat().st_mode | stat.S_IXUSR)
+    steps = 200
+    inputs = _short_inputs(recorded, tmp_path, steps)
+    out = tmp_path / "foreign.csv"
+    run, got = _run_native(host, folder, md, inputs, out, clean_env(PATH=f"{fake / 'bin'}:/usr/bin:/bin"),
+                           steps=steps)
+    assert run.returncode == 0, run.stderr[-2000:]
+    core = recorded[0]
+    want = np.column_stack([core[f"Controller.{n}"][:steps] for n in CTRL_OUTPUTS])
+    assert np.array_equal(got[:, 1:], want)
+
+
+def _shim_variant(controller, tmp_path, name, path, soname):
+    """A copy of the extracted controller FMU whose shim was built with another libpython path/soname."""
+    folder, _ = controller
+    moved = tmp_path / name
+    shutil.copytree(folder, moved)
+    binary = moved / "binaries" / "linux64" / "ComanipController.so"
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", f"-I{_fmi_include()}", f'-DCOMANIP_LIBPYTHON_PATH="{path}"',
+                    f'-DCOMANIP_LIBPYTHON_SONAME="{soname}"', "-o", str(binary), str(SHIM_SOURCE), "-ldl"],
+                   check=True, capture_output=True, text=True)
+    return moved
+
+
+def _loaded_libpython(stderr):
+    """The libpython the dynamic loader initialised (LD_DEBUG=files output)."""
+    found = [line.split("calling init:", 1)[1].strip() for line in stderr.splitlines()
+             if "calling init:" in line and "libpython" in line]
+    return found[0] if found else None
+
+
+def test_soname_fallback_through_ld_library_path(host, controller, recorded, tmp_path):
+    """Build-time libpython path gone: the shim loads the soname, LD_LIBRARY_PATH first, then ld.so.cache."""
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        pytest.skip("this Python has no shared libpython")
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    moved = _shim_variant(controller, tmp_path, "moved", f"/nonexistent/lib/{soname}", soname)
+    md = controller[1]
+    steps = 100
+    inputs = _short_inputs(recorded, tmp_path, steps)
+    core = recorded[0]
+    want = np.column_stack([core[f"Controller.{n}"][:steps] for n in CTRL_OUTPUTS])
+
+    out = tmp_path / "soname.csv"
+    run, got = _run_native(host, moved, md, inputs, out, clean_env(LD_LIBRARY_PATH=libdir, LD_DEBUG="files"),
+                           steps=steps)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert os.path.realpath(_loaded_libpython(run.stderr)) == os.path.realpath(Path(libdir) / soname)
+    assert np.array_equal(got[:, 1:], want)
+
+    # without LD_LIBRARY_PATH: whatever ld.so.cache has under that soname (here: the distribution's Python of
+    # the same minor version, if installed), else the clear error
+    cached = subprocess.run(["/sbin/ldconfig", "-p"], capture_output=True, text=True).stdout
+    out = tmp_path / "cache.csv"
+    run, got = _run_native(host, moved, md, inputs, out, clean_env(LD_DEBUG="files"), steps=steps)
+    if f"{soname} " in cached:
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert _loaded_libpython(run.stderr) is not None
+        assert np.array_equal(got[:, 1:], want)  # another build of the same Python minor version: same floats
+    else:
+        assert run.returncode == 4 and "cannot load the Python library" in run.stderr
+
+
+def test_clear_error_when_no_libpython_can_be_loaded(host, controller, recorded, tmp_path):
+    missing = "/nonexistent/lib/libpython3.99-comanip-test.so.1.0"
+    moved = _shim_variant(controller, tmp_path, "nopython", missing, "libpython3.99-comanip-test.so.1.0")
+    inputs = _short_inputs(recorded, tmp_path, 10)
+    out = tmp_path / "none.csv"
+    run, got = _run_native(host, moved, controller[1], inputs, out, clean_env(), steps=10)
+    assert run.returncode == 4, run.stderr[-2000:]  # fmi2Instantiate returned NULL, the host says so
+    assert got is None
+    assert f"cannot load the Python library the FMU was built for ({missing})" in run.stderr
+    assert "install that Python or put its lib folder on LD_LIBRARY_PATH" in run.stderr
+    assert "fmi2Instantiate returned NULL" in run.stderr
+
+
+# ------------------------------------------------------------------ ecos
+
+
+def _ecos_binaries(tmp_path):
+    """ecospy's ecos CLI (shipped without the execute bit) copied and made executable; skip if it cannot run."""
+    try:
+        import ecospy
+    except ImportError:
+        pytest.skip("ecospy is not installed")
+    src = Path(ecospy.__file__).parent / "binaries"
+    if not (src / "ecos").exists():
+        pytest.skip(f"ecospy has no Linux ecos binary in {src}")
+    dest = tmp_path / "ecos_bin"
+    dest.mkdir()
+    for name in ("ecos", "proxyfmu", "libecosc.so"):
+        if (src / name).exists():
+            shutil.copy2(src / name, dest / name)
+            (dest / name).chmod(0o755)
+    ldd = subprocess.run(["ldd", str(dest / "ecos")], capture_output=True, text=True).stdout
+    missing = [line.split()[0] for line in ldd.splitlines() if "not found" in line]
+    if missing:
+        pytest.skip(f"the ecos binary cannot run here: missing {', '.join(missing)} (Debian: libtbb12)")
+    return dest / "ecos"
+
+
+def _read_ecos_csv(path):
+    """ecos's CSV: 'iterations, time, Instance::var[REAL], ...' -> ({'Instance.var': column}, data)."""
+    with open(path) as f:
+        header = [h.strip() for h in f.readline().split(",")]
+        data = np.loadtxt(f, delimiter=",", ndmin=2)
+    columns = {}
+    for i, h in enumerate(header):
+        if "::" in h:
+            columns[h.split("[")[0].replace("::", ".")] = i
+    return columns, data
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return jacobi_reference(STEPS)
+
+
+def test_ecos_cli_runs_the_packed_ssp_like_our_jacobi_master(fmus, reference, tmp_path):
+    ecos = _ecos_binaries(tmp_path)
+    ssp = make_archive(tmp_path / "comanip.ssp", fmus)
+    work = tmp_path / "ecos_run"
+    work.mkdir()
+    out = work / "comanip.csv"  # ecos names the CSV after the system and writes it into its working folder
+
+    def complete():
+        return out.exists() and len(out.read_text().splitlines()) == STEPS + 2  # header, t_0 .. t_N
+
+    cmd = [ecos, "simulate", "--path", ssp, "--stopTime", repr(STEPS * H), "--stepSize", repr(H), "-l", "info"]
+    run = run_host(cmd, [out], complete, cwd=work, env=clean_env(), timeout=300)
+    assert run.returncode == 0, (run.stdout + run.stderr)[-3000:]
+    assert complete(), (run.stdout + run.stderr)[-3000:]
+    columns, data = _read_ecos_csv(out)
+    assert np.array_equal(data[:, 0], np.arange(STEPS + 1))  # iterations
+    assert abs(data[-1, 1] - STEPS * H) < 1e-9
+    # ecos prints values with std::to_string, i.e. %f: 6 decimals, so agreement to 5e-7 is agreement to print
+    # precision; on top, 1e-12 relative for ecos's own time points (t += h, a running sum) -- libcosim, whose
+    # time points also differ from our k*h in the last bit, agrees to 3e-13 relative.  Every output of every
+    # component, every row t_0 .. t_N (ecos's row k: after k steps).
+    compared = 0
+    for name in reference.names[1:]:
+        assert name in columns, name
+        want = reference[name][:STEPS + 1]
+        diff = np.abs(data[:, columns[name]] - want).max()
+        assert diff <= 5.0e-7 + 1e-12 * max(1.0, np.abs(want).max()), (name, diff)
+        compared += 1
+    assert compared == sum(len(v) for v in OUTPUTS.values())
+    assert np.array_equal(data[:, columns["Controller.phase"]], reference["Controller.phase"][:STEPS + 1])
+
+
+def test_ecos_applies_no_system_level_parameter_set(fmus, tmp_path):
+    """ecos 0.7.2 reads parameter sets per component: our system-level binding is not applied (recorded)."""
+    ecos = _ecos_binaries(tmp_path)
+    ssp = make_archive(tmp_path / "comanip.ssp", fmus)
+    work = tmp_path / "ecos_run"
+    work.mkdir()
+    out = work / "comanip.csv"
+    cmd = [ecos, "simulate", "--path", ssp, "--stopTime", repr(10 * H), "--stepSize", repr(H), "--noParallel",
+           "--parameterSet", "paper", "-l", "debug"]
+    run = run_host(cmd, [out], lambda: out.exists() and len(out.read_text().splitlines()) == 12, cwd=work,
+                   env=clean_env(), timeout=120)
+    assert run.returncode == 0, (run.stdout + run.stderr)[-3000:]
+    text = run.stdout + run.stderr
+    assert "Parameterset 'paper' applied to 0 instances" in text, text[-3000:]
+    # harmless for this system: paper.ssv holds the FMUs' defaults (tests/test_hosts_libcosim.py checks that)
+    columns, data = _read_ecos_csv(out)
+    assert data[0, columns["Plant.m_load"]] == pytest.approx(50.0)
+
