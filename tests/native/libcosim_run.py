@@ -20,7 +20,10 @@ import sys
 def main(ssp, out_csv, steps, step_size=None):
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
 
     h_ns = None if step_size is None else int(round(float(step_size) * 1e9))
     ex = CosimExecution.from_ssp_file(ssp, step_size=h_ns) if h_ns else CosimExecution.from_ssp_file(ssp)

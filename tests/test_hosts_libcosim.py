@@ -1,0 +1,148 @@
+"""The packed .ssp in libcosim (the OSP C++ master, through libcosimpy, in a subprocess) against our master.
+
+libcosim's fixed-step algorithm is a Jacobi scheme: every slave steps from t_k
+on the inputs exchanged at t_k, then outputs are transferred.  Our master in
+Jacobi mode therefore gives the same trajectories; the only difference is the
+time arithmetic: libcosim keeps time as integer nanoseconds and passes
+t_k = (k * 100000 ns) / 1e9 and h_k = t_{k+1} - t_k as doubles, ours passes
+t_k = k * h and h = 1e-4.  Those differ in the last bit for some k, and the
+plant's RK4 and the time-dependent laws (mass, minimum-jerk target) turn that
+into differences of ~1e-15 m in x, y and ~1e-13 relative in the forces.  A bare
+Jacobi loop on fmpy with libcosim's time rule reproduces libcosim bit for bit;
+with our rule it reproduces our master bit for bit.
+
+libcosim reads parameter bindings per component only (ssp_parser.cpp), so the
+SSD's system-level binding to paper.ssv is ignored; paper.ssv holds exactly the
+FMUs' default values, so for the paper scenario that changes nothing.
+"""
+
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from orchestrator import SSP_DIR
+from orchestrator.results import Result
+from orchestrator.ssv import read_ssv
+from tests.native.hostrun import run_host
+from tests.native.hosts_common import STEPS, H, fmpy_jacobi, jacobi_reference, make_archive
+
+pytest.importorskip("libcosimpy", reason="libcosimpy (libcosim's Python binding) is not installed")
+
+RUNNER = Path(__file__).parent / "native" / "libcosim_run.py"
+EXACT_STEPS = 2000  # the bare-loop comparisons (bit for bit; differences start at step 2)
+
+
+def _libcosim(ssp, out, steps):
+    def complete():
+        return out.exists()  # the runner renames a finished file into place
+
+    run = run_host([sys.executable, RUNNER, ssp, out, steps], [out], complete, timeout=300)
+    assert run.returncode == 0, (run.stdout + run.stderr)[-3000:]
+    assert f"done {steps}" in run.stdout
+    return Result.from_csv(out)
+
+
+@pytest.fixture(scope="module")
+def archive(fmus, tmp_path_factory):
+    return make_archive(tmp_path_factory.mktemp("ssp") / "comanip.ssp", fmus)
+
+
+@pytest.fixture(scope="module")
+def libcosim(archive, tmp_path_factory):
+    """libcosim's run of the packed archive: rows t_1 .. t_N (after each step)."""
+    return _libcosim(archive, tmp_path_factory.mktemp("libcosim") / "libcosim.csv", STEPS)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return jacobi_reference(STEPS)
+
+
+def test_archive_carries_the_osp_fixed_step_annotation(archive):
+    with zipfile.ZipFile(archive) as z:
+        ssd = z.read("SystemStructure.ssd").decode()
+        names = set(z.namelist())
+    assert 'baseStepSize="0.0001"' in ssd and "osp:FixedStepAlgorithm" in ssd
+    assert 'source="resources/paper.ssv"' in ssd
+    assert {"resources/ComanipPlant.fmu", "resources/ComanipHuman.fmu", "resources/ComanipController.fmu",
+            "resources/paper.ssv"} <= names
+
+
+def test_libcosim_matches_our_jacobi_master(libcosim, reference):
+    assert len(libcosim) == STEPS
+    assert np.allclose(libcosim.time, np.arange(1, STEPS + 1) * H, rtol=0, atol=1e-15)
+    assert libcosim.names == reference.names  # every Real output of every component
+    ref = {n: reference[n][1:STEPS + 1] for n in reference.names}  # our row k: outputs at t_k
+    dx = np.abs(libcosim["Plant.x"] - ref["Plant.x"]).max()
+    dy = np.abs(libcosim["Plant.y"] - ref["Plant.y"]).max()
+    assert dx < 1e-12 and dy < 1e-12, (dx, dy)  # measured: 1.1e-15, 2.7e-15 m
+    for name in reference.names[1:]:
+        scale = max(1.0, np.abs(ref[name]).max())
+        diff = np.abs(libcosim[name] - ref[name]).max()
+        assert diff <= 1e-12 * scale, (name, diff, scale)  # measured worst: F_R_y 1.4e-10 N of 447 N
+    assert np.array_equal(libcosim["Controller.phase"], ref["Controller.phase"])
+
+
+def test_libcosim_is_jacobi_on_its_nanosecond_time_grid(fmus, libcosim, reference, tmp_path):
+    """The difference is libcosim's time arithmetic only: reproduce each master bit for bit."""
+    step_ns = 100_000
+
+    def libcosim_time(k):
+        t = (k * step_ns) / 1e9  # to_double_time_point of an int64 nanosecond count
+        return t, ((k + 1) * step_ns) / 1e9 - t  # to_double_duration(h, t_k) = t_{k+1} - t_k
+
+    ns = fmpy_jacobi(fmus, EXACT_STEPS, libcosim_time, tmp_path / "ns")
+    for name in libcosim.names[1:]:
+        assert np.array_equal(ns[name][1:], libcosim[name][:EXACT_STEPS]), name
+    ours = fmpy_jacobi(fmus, EXACT_STEPS, lambda k: (k * H, H), tmp_path / "kh")
+    for name in reference.names[1:]:
+        assert np.array_equal(ours[name], reference[name][:EXACT_STEPS + 1]), name
+    # and the two time rules do differ (else this test would explain nothing)
+    assert not np.array_equal(ns["Controller.F_R_x"], ours["Controller.F_R_x"])
+
+
+def _fmu_defaults(fmus):
+    out = {}
+    for comp, ident in (("Plant", "ComanipPlant"), ("Human", "ComanipHuman"), ("Controller", "ComanipController")):
+        for v in read_model_description(str(fmus[ident])).modelVariables:
+            if v.causality == "parameter":
+                out[f"{comp}.{v.name}"] = float(v.start)
+    return out
+
+
+def test_paper_ssv_equals_the_fmu_defaults(fmus):
+    """So a host that ignores the binding (libcosim, ecos) still runs the paper scenario.
+
+    The FMUs' internal defaults equal paper.ssv exactly: the bare loop above sets
+    no parameters and reproduces our master, which sets paper.ssv, bit for bit.
+    The modelDescription's start attributes are those values as pythonfmu writes
+    them, with 16 significant digits ('%.16g'), which for q2_0 = 2 pi/3 is one
+    ulp off; a host that writes the start values back would start 4e-16 rad away.
+    """
+    values = read_ssv(SSP_DIR / "paper.ssv")
+    defaults = _fmu_defaults(fmus)
+    assert set(values) == set(defaults)
+    for name, value in values.items():
+        assert float(f"{float(value):.16g}") == defaults[name], name
+    assert [n for n, v in values.items() if float(v) != defaults[n]] == ["Plant.q2_0"]
+
+
+def test_libcosim_ignores_the_system_level_binding(archive, libcosim, tmp_path):
+    """Bind constant-mass.ssv (m = 50 kg, constant) instead: libcosim still runs the FMUs' m(t) law."""
+    other = tmp_path / "constant-mass.ssp"
+    with zipfile.ZipFile(archive) as src, zipfile.ZipFile(other, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                assert 'source="resources/paper.ssv"' in text
+                data = text.replace('source="resources/paper.ssv"', 'source="resources/constant-mass.ssv"').encode()
+            dst.writestr(item, data)
+    steps = 20
+    run = _libcosim(other, tmp_path / "constant-mass.csv", steps)
+    assert np.array_equal(run["Plant.m_load"], libcosim["Plant.m_load"][:steps])
+    assert run["Plant.m_load"][-1] < 50.0 - 1e-3  # 10 + 40 exp(-t/2), not the bound 50 kg
