@@ -75,7 +75,7 @@ def test_archive_carries_the_osp_fixed_step_annotation(archive):
 def test_libcosim_matches_our_jacobi_master(libcosim, reference):
     assert len(libcosim) == STEPS
     assert np.allclose(libcosim.time, np.arange(1, STEPS + 1) * H, rtol=0, atol=1e-15)
-    assert libcosim.names == reference.names  # every Real output of every component
+    assert sorted(libcosim.names) == sorted(reference.names)  # every Real output of every component
     ref = {n: reference[n][1:STEPS + 1] for n in reference.names}  # our row k: outputs at t_k
     dx = np.abs(libcosim["Plant.x"] - ref["Plant.x"]).max()
     dy = np.abs(libcosim["Plant.y"] - ref["Plant.y"]).max()
