@@ -53,7 +53,10 @@ class RealWithUnit(Real):
 
     def to_xml(self):
         node = super().to_xml()
-        node.find("Real").set("unit", self.unit)
+        real = node.find("Real")
+        real.set("unit", self.unit)
+        if self.start is not None:  # pythonfmu writes 16 digits, which is not always the same double
+            real.set("start", repr(float(self.start)))
         return node
 
 
