@@ -119,16 +119,15 @@ def test_paper_ssv_equals_the_fmu_defaults(fmus):
 
     The FMUs' internal defaults equal paper.ssv exactly: the bare loop above sets
     no parameters and reproduces our master, which sets paper.ssv, bit for bit.
-    The modelDescription's start attributes are those values as pythonfmu writes
-    them, with 16 significant digits ('%.16g'), which for q2_0 = 2 pi/3 is one
-    ulp off; a host that writes the start values back would start 4e-16 rad away.
+    The modelDescription's start attributes are those values written round-trip
+    exact (pythonfmu's own '%.16g' put q2_0 = 2 pi/3 one ulp off; comanip's
+    RealWithUnit writes repr), so a host that writes the start values back starts
+    exactly there too.
     """
     values = read_ssv(SSP_DIR / "paper.ssv")
     defaults = _fmu_defaults(fmus)
     assert set(values) == set(defaults)
-    for name, value in values.items():
-        assert float(f"{float(value):.16g}") == defaults[name], name
-    assert [n for n, v in values.items() if float(v) != defaults[n]] == ["Plant.q2_0"]
+    assert [n for n, v in values.items() if float(v) != defaults[n]] == []
 
 
 def test_libcosim_ignores_the_system_level_binding(archive, libcosim, tmp_path):
