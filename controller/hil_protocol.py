@@ -358,6 +358,7 @@ class Link:
         counters = self.counters
         recv_into = self.sock.recv_into
         poll = self._poll.poll
+        sched_yield = os.sched_yield
         rx = self._rx
         timeout = self.timeout_s if timeout_s is None else timeout_s
         first = clock()
@@ -389,6 +390,8 @@ class Link:
                     next_send = now + retry
                 if now >= spin_until or not waiting:  # sleep until a datagram, a retransmission or the deadline
                     poll((min(next_send, deadline) - now) * 1e3)
+                else:  # spinning: let whatever else wants this CPU (the target, perhaps) run first
+                    sched_yield()
                 continue
             counters["received"] += 1
             try:

@@ -8,14 +8,15 @@ target); each doStep sends the step's inputs and waits for that same step's
 outputs (lockstep), retransmitting a lost request, for at most ``timeout_s``:
 then the step fails with fmi2Error and a message naming the target, the step
 and the time waited.  The wire protocol is controller/hil_protocol.py
-(docs/hil-protocol.md), standard library only.
+(docs/hil-protocol.md), standard library only; this FMU loads that one file
+from its resources and none of the controller's numerical code.
 """
 
 import importlib.util
 import json
 import os
 
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, String
+from pythonfmu import Fmi2Causality, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Status
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
@@ -28,110 +29,80 @@ def _load(name, path):
     return module
 
 
-support = _load("comanip_fmu_support_bridge", os.path.join(_HERE, "comanip_fmu_support.py"))
+support = _load("comanip_support_bridge", os.path.join(_HERE, "comanip_fmu_support.py"))
 _PROTOCOL = os.path.join(_HERE, "comanip_private", "controller", "hil_protocol.py")
-if not os.path.exists(_PROTOCOL):  # not bundled (run from the source tree)
+if not os.path.exists(_PROTOCOL):  # not bundled (the script run from the source tree)
     _PROTOCOL = os.path.join(os.path.dirname(_HERE), "controller", "hil_protocol.py")
 hp = _load("comanip_hil_protocol_bridge", _PROTOCOL)
 
-# exactly ComanipController's inputs and outputs (tests compare the model descriptions)
-INPUTS = {
-    "q1": ("rad", "measured absolute angle theta1"),
-    "q2": ("rad", "measured absolute angle theta2"),
-    "dq1": ("rad/s", "measured angular velocity of link 1"),
-    "dq2": ("rad/s", "measured angular velocity of link 2"),
-}
-OUTPUTS = {
-    "tau1": ("N.m", "commanded generalised torque on theta1 (tau_lin + J^T F_R)"),
-    "tau2": ("N.m", "commanded generalised torque on theta2 (tau_lin + J^T F_R)"),
-    "F_hat_x": ("N", "estimated human force K_0 eta, x (held through amplification)"),
-    "F_hat_y": ("N", "estimated human force K_0 eta, y (held through amplification)"),
-    "F_R_x": ("N", "robot's commanded Cartesian force on the load, x (tau_lin excluded)"),
-    "F_R_y": ("N", "robot's commanded Cartesian force on the load, y (tau_lin excluded)"),
-    "phase": ("1", "cycle phase: 0 estimation, 1 amplification"),
-}
-assert tuple(INPUTS) == hp.INPUT_NAMES and tuple(OUTPUTS) == hp.OUTPUT_NAMES
+Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
 
 
 class ComanipBridge(Fmi2Slave):
-    author = "comanip"
     description = ("Hardware-in-the-loop bridge: the estimate/scale controller's interface, computed by an "
-                   "external target over UDP (lockstep)")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-4)
+                   "external target over UDP in lockstep (comanip target, docs/hil-protocol.md)")
+    PARAMETERS = {
+        "port": (hp.DEFAULT_PORT, "1", "target's UDP port"),
+        "timeout_s": (hp.DEFAULT_TIMEOUT_S, "s", "longest wait for the target's reply to one request; "
+                                                 "then the call fails with fmi2Error"),
+        "mode": (1, "1", "0: compensation only (H + LC), 1: estimate/scale (E/S); sent to the target at start"),
+    }
+    # exactly ComanipController's inputs and outputs (the tests compare the model descriptions)
+    INPUTS = {
+        "q1": ("rad", "measured absolute angle theta1"),
+        "q2": ("rad", "measured absolute angle theta2"),
+        "dq1": ("rad/s", "measured angular velocity of link 1"),
+        "dq2": ("rad/s", "measured angular velocity of link 2"),
+    }
+    OUTPUTS = {
+        "tau1": ("N.m", "commanded generalised torque on theta1 (tau_lin + J^T F_R)"),
+        "tau2": ("N.m", "commanded generalised torque on theta2 (tau_lin + J^T F_R)"),
+        "F_hat_x": ("N", "estimated human force K_0 eta, x (held through amplification)"),
+        "F_hat_y": ("N", "estimated human force K_0 eta, y (held through amplification)"),
+        "F_R_x": ("N", "robot's commanded Cartesian force on the load, x (tau_lin excluded)"),
+        "F_R_y": ("N", "robot's commanded Cartesian force on the load, y (tau_lin excluded)"),
+        "phase": ("1", "cycle phase: 0 estimation, 1 amplification"),
+    }
+    INIT_ERRORS = (hp.LinkError,)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        support.forget_module(__name__)
         self.host = "127.0.0.1"
-        self.register_variable(String("host", causality=Fmi2Causality.parameter,
-                                      variability=Fmi2Variability.fixed,
+        self.register_variable(String("host", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                       description="target's host name or IP address (UDP)"))
-        self.port = hp.DEFAULT_PORT
-        support.declare(self, "port", "parameter", "fixed", "1", "target's UDP port", integer=True)
-        self.timeout_s = hp.DEFAULT_TIMEOUT_S
-        support.declare(self, "timeout_s", "parameter", "fixed", "s",
-                        "longest wait for the target's reply to one request; then the call fails")
-        self.mode = 1
-        support.declare(self, "mode", "parameter", "fixed", "1",
-                        "0: compensation only (H + LC), 1: estimate/scale (E/S); sent to the target at start",
-                        integer=True)
-        for name, (unit, text) in INPUTS.items():
-            setattr(self, name, 0.0)
-            support.declare(self, name, "input", "continuous", unit, text)
-        for name, (unit, text) in OUTPUTS.items():
-            setattr(self, name, 0.0)
-            support.declare(self, name, "output", "discrete", unit, text)
-        self.t_start = 0.0
         self.link = None
-        self.init_error = None
 
-    get_real = support.fast_get_real
-    set_real = support.fast_set_real
-
-    def to_xml(self, model_options=None):
-        return support.add_unit_definitions(super().to_xml(model_options or {}), self)
-
-    def _error(self, text):
-        self.log(f"{self.instance_name}: {text}", Fmi2Status.error)  # comanip's FMI shim returns fmi2Error
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.t_start = start_time
-
-    def exit_initialization_mode(self):
+    def initialise(self):
         self._close()
-        self.init_error = None
+        link = hp.Link(self.host, self.port, self.timeout_s, self.mode)  # LinkError: a parameter out of range
         try:
-            self.link = hp.Link(self.host, self.port, self.timeout_s, self.mode)
-            ready = self.link.start(self.t_start)
-        except hp.LinkError as exc:
-            self.init_error = str(exc)
-            self._error(self.init_error)
-            self._close()
-            return
-        self.log(f"{self.instance_name}: session 0x{self.link.session:08x} with target {self.link.target}: "
+            ready = link.start(self.t_start)
+        except hp.LinkError:
+            link.close()
+            raise
+        self.link = link
+        self.log(f"{self.instance_name}: session 0x{link.session:08x} with target {link.target}: "
                  f"mode {ready['mode']}, p = {ready['p']}, h = {ready['h']!r} s, T = {ready['T']!r} s, "
                  f"T0 = {ready['T0']!r} s, Phi = {ready['Phi']!r}")
 
-    def do_step(self, current_time, step_size):
+    def step(self, current_time, step_size):
         link = self.link
-        if link is None:
-            self._error(f"not initialised: {self.init_error or 'no session with the target'}")
-            return False
         h = link.h
         if abs(step_size - h) > 1e-12 * h:
-            self._error(f"communication step {step_size!r} s differs from the controller's sampling step "
-                        f"h = {h!r} s (set on the target {link.target})")
+            self.error(f"communication step {step_size!r} s differs from the controller's sampling step "
+                       f"h = {h!r} s (set on the target {link.target})")
             return False
         k = int(round((current_time - self.t_start) / h))
         try:
             (self.tau1, self.tau2, self.F_hat_x, self.F_hat_y, self.F_R_x, self.F_R_y,
              self.phase) = link.step(k, current_time, step_size, self.q1, self.q2, self.dq1, self.dq2)
         except hp.LinkError as exc:
-            self._error(str(exc))  # names the target, the step (k, t) and the time waited
+            self.error(str(exc))  # names the target, the step (k, t) and the time waited
             return False
         return True
 
     def terminate(self):
+        """STOP the session and log the link's counters (a warning if anything was dropped or resent)."""
         link = self.link
         if link is None:
             return
@@ -140,7 +111,7 @@ class ComanipBridge(Fmi2Slave):
         if not stopped and link.failed is None:
             text += "; STOP not acknowledged"
         text += " counters=" + json.dumps(link.counters)
-        clean = link.dropped == 0 and link.counters["retransmits"] == 0 and stopped
+        clean = stopped and link.dropped == 0 and link.counters["retransmits"] == 0
         self.log(text, Fmi2Status.ok if clean else Fmi2Status.warning)
         self._close()
 
@@ -152,12 +123,12 @@ class ComanipBridge(Fmi2Slave):
     def __del__(self):
         self._close()
 
-    # The build declares canGetAndSetFMUstate for every comanip FMU, but the
-    # external controller's state cannot be saved or restored from here: refuse.
+    # The build declares canGetAndSetFMUstate for every comanip FMU, but the external controller's
+    # state cannot be saved or restored from here: both calls log an error (the shim returns
+    # fmi2Error).  They must not raise: pythonfmu turns that into fmi2Fatal and a corrupt state.
     def _get_fmu_state(self):
-        self._error("fmi2GetFMUstate is not supported: the controller's state lives on the external target")
-        raise RuntimeError("the HIL bridge cannot save the external controller's state")
+        self.error("fmi2GetFMUstate is not supported: the controller's state lives on the external target")
+        return {"comanip_bridge": "no state"}
 
     def _set_fmu_state(self, state):
-        self._error("fmi2SetFMUstate is not supported: the controller's state lives on the external target")
-        raise RuntimeError("the HIL bridge cannot restore the external controller's state")
+        self.error("fmi2SetFMUstate is not supported: the controller's state lives on the external target")

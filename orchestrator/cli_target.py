@@ -34,16 +34,18 @@ def add_parser(sub, name, help_text):
 
 def run(args):
     from .cli import UserError
-    from .hil_target import run_target, values_from_ssv
-    from .ssv import SSVError
-    from .xmlsafe import UnsafeXML
+    from .hil_target import run_target
 
     if not 0 <= args.port <= 65535:
         raise UserError(f"--port {args.port}: must be an integer in [0, 65535] (0: a free port)")
     if not 0 <= args.spin_us <= 1e6:
         raise UserError(f"--spin-us {args.spin_us:g}: must be in [0, 1000000]")
     values, note = {}, "paper scenario"
-    if args.ssv is not None:
+    if args.ssv is not None:  # (imported only then: orchestrator.ssv brings numpy and its threads)
+        from .hil_target import values_from_ssv
+        from .ssv import SSVError
+        from .xmlsafe import UnsafeXML
+
         try:
             values, ignored = values_from_ssv(args.ssv)
         except (OSError, SSVError, UnsafeXML) as exc:

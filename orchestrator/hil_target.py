@@ -13,6 +13,7 @@ target`` as a child process for tests and benchmarks.
 
 import json
 import math
+import os
 import random
 import re
 import select
@@ -278,7 +279,14 @@ class _Stop(Exception):
 
 
 def _raise_stop(signum, frame):
+    for sig in (signal.SIGINT, signal.SIGTERM):  # one stop: a second signal must not interrupt the cleanup
+        signal.signal(sig, signal.SIG_IGN)
     raise _Stop(signal.Signals(signum).name)
+
+
+# The main thread sleeps in poll(2) at most this long: a signal delivered to another thread
+# (a library's worker) then still reaches the Python handler soon.
+_POLL_MS = 100
 
 
 def serve(sock, server, chaos=None, spin_s=hp.SPIN_S, should_stop=None):
@@ -300,7 +308,9 @@ def serve(sock, server, chaos=None, spin_s=hp.SPIN_S, should_stop=None):
             n, peer = recvfrom_into(rx)
         except BlockingIOError:
             if clock() >= spin_until:
-                poller.poll(None if should_stop is None else 100)
+                poller.poll(_POLL_MS)
+            else:  # spinning: let whatever else wants this CPU (the host, perhaps) run first
+                os.sched_yield()
             continue
         except OSError:
             continue  # e.g. a stray ICMP error report; a UDP server carries on
@@ -328,29 +338,30 @@ def run_target(host, port, values, source_note, chaos_seed=None, spin_s=hp.SPIN_
     bound = sock.getsockname()
     chaos = Chaos(chaos_seed) if chaos_seed is not None else None
     previous = {sig: signal.signal(sig, _raise_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    reason = "?"
+    reason = None
     try:
-        say(f"comanip target: controller on udp {_peer_text(bound)} "
-            f"(comanip HIL protocol v{hp.VERSION}, docs/hil-protocol.md)")
-        say(f"parameters: {source_note}: {parameter_summary(server.params)}")
-        say("mode: set by each START (0 compensation only, 1 estimate/scale)")
-        if bound[0] not in ("127.0.0.1", "::1") and not bound[0].startswith("127."):
-            say("warning: not a loopback address; the protocol has no authentication")
-        if chaos is not None:
-            say(f"chaos: seed {chaos_seed}, rate {chaos.rate}: replies are dropped, duplicated and corrupted")
-        say("ready")
         try:
+            say(f"comanip target: controller on udp {_peer_text(bound)} "
+                f"(comanip HIL protocol v{hp.VERSION}, docs/hil-protocol.md)")
+            say(f"parameters: {source_note}: {parameter_summary(server.params)}")
+            say("mode: set by each START (0 compensation only, 1 estimate/scale)")
+            if not (bound[0].startswith("127.") or bound[0] == "::1"):
+                say("warning: not a loopback address; the protocol has no authentication")
+            if chaos is not None:
+                say(f"chaos: seed {chaos_seed}, rate {chaos.rate}: replies are dropped, duplicated and corrupted")
+            say("ready")
             serve(sock, server, chaos, spin_s)
         except _Stop as stop:
             reason = str(stop)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         sock.close()
-    say("counters: " + json.dumps(server.counters))
-    if chaos is not None:
-        say("chaos injected: " + json.dumps(chaos.injected))
-    say(f"stopped ({reason})")
+        say("counters: " + json.dumps(server.counters))
+        if chaos is not None:
+            say("chaos injected: " + json.dumps(chaos.injected))
+        say(f"stopped ({reason})")
+    finally:
+        if reason is None:  # not stopped by a signal; after one, further SIGINT/SIGTERM stay ignored
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
     return 0
 
 
