@@ -231,6 +231,13 @@ def check_link_parameters(host, port, timeout_s, mode):
         raise bad("mode", mode, "0 (compensation only) or 1 (estimate/scale)")
 
 
+def _what(what):
+    if isinstance(what, tuple):
+        name, k, t = what
+        return f"{name} k = {k} (t = {t:.9g} s)"
+    return what
+
+
 class Link:
     """The host's end of the link to one target: ``start``, then ``step`` per macro step, ``stop``.
 
@@ -297,11 +304,13 @@ class Link:
 
     def step(self, k, t, h, q1, q2, dq1, dq2):
         """The target's outputs (tau1, tau2, F_hat_x, F_hat_y, F_R_x, F_R_y, phase) of step k at time t."""
+        if not 0 <= k < 1 << 64:
+            raise LinkError(f"step index k = {k} (t = {t!r} s) is not in [0, 2**64): t is before the start time")
         self.seq = seq = next_seq(self.seq)
         self._step_struct.pack_into(self._tx_step, 0, MAGIC, VERSION, STEP, 0, SIZES[STEP], self.session, seq, 0,
                                     k, t, h, q1, q2, dq1, dq2)
         t0 = self._clock()
-        out = self._exchange(self._tx_step, seq, OUTPUT, k, f"STEP k = {k} (t = {t:.9g} s)")
+        out = self._exchange(self._tx_step, seq, OUTPUT, k, ("STEP", k, t))
         rtt = self._clock() - t0
         self.steps += 1
         self.rtt_sum += rtt
@@ -353,7 +362,10 @@ class Link:
         return None
 
     def _exchange(self, data, seq, want, k, what, timeout_s=None):
-        """Send ``data`` and return the body fields of its valid reply of type ``want`` (step ``k``)."""
+        """Send ``data`` and return the body fields of its valid reply of type ``want`` (step ``k``).
+
+        ``what`` names the request in messages: a name, or ("STEP", k, t) (formatted only if needed).
+        """
         clock = self._clock
         counters = self.counters
         recv_into = self.sock.recv_into
@@ -412,7 +424,7 @@ class Link:
                 self.last_rx_seq = rseq
                 counters["accepted"] += 1
                 code, ref, rk, text = _error_message(fields)
-                self.failed = f"target {self.target} refused {what}: {code}: {text}"
+                self.failed = f"target {self.target} refused {_what(what)}: {code}: {text}"
                 raise LinkError(self.failed)
             if mtype != want:
                 counters["unexpected"] += 1
@@ -425,7 +437,7 @@ class Link:
             return fields
 
     def _timeout_message(self, what, timeout, waited, sends, issue, dropped_before):
-        text = (f"no reply from target {self.target} to {what} within timeout_s = {timeout:g} s "
+        text = (f"no reply from target {self.target} to {_what(what)} within timeout_s = {timeout:g} s "
                 f"(waited {waited:.3f} s, sent {sends} times")
         if isinstance(issue, ConnectionRefusedError):
             text += "; port unreachable: is the target running?"

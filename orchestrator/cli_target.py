@@ -22,7 +22,8 @@ def add_parser(sub, name, help_text):
     p = sub.add_parser(name, help=help_text, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
                    help=f"UDP port (default {DEFAULT_PORT}; 0: a free port, printed)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback only)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1, loopback; the protocol has no authentication)")
     p.add_argument("--ssv", type=Path, default=None, metavar="FILE",
                    help="apply the Controller.* parameters of this SSP parameter set (SSV)")
     p.add_argument("--spin-us", type=float, default=SPIN_S * 1e6, metavar="US",
