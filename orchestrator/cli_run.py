@@ -61,11 +61,13 @@ def parse_assignment(text, system):
     params = [c.name for c in connectors.values() if c.kind == "parameter"]
     if connectors and name not in params:
         raise UserError(f"--set {text}: component {comp} has no parameter {name!r} (parameters: {', '.join(params)})")
+    con = connectors.get(name)
+    if con is not None and con.type == "String":
+        return f"{comp}.{name}", raw
     try:
         value = parse_value(raw)
     except ValueError:
         raise UserError(f"--set {text}: {raw!r} is not a number or true/false") from None
-    con = connectors.get(name)
     if con is not None and con.type == "Integer" and not (isinstance(value, int) and not isinstance(value, bool)):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
@@ -203,7 +205,7 @@ def run(args):
     from plant.parameters import HUMAN_PARAMETERS
 
     from .cli import UserError
-    from .results import write_atomic
+    from .files import write_atomic
     from .ssd import SSPError
     from .ssv import SSVError, read_ssv
 

@@ -43,6 +43,7 @@ class FmuSpec:
     script: str
     packages: tuple
     variable_step: bool  # canHandleVariableCommunicationStepSize, truthfully
+    get_set_state: bool = True  # canGetAndSetFMUstate, truthfully
 
 
 FMU_SPECS = {
@@ -51,7 +52,8 @@ FMU_SPECS = {
     # the controller samples at its parameter h: another communication step is refused
     "ComanipController": FmuSpec("ComanipController", "comanip_controller.py", ("plant", "controller"), False),
     # the HIL bridge: the controller's face, the controller on an external target (controller/hil_protocol.py)
-    "ComanipBridge": FmuSpec("ComanipBridge", "comanip_bridge.py", ("plant", "controller"), False),
+    # the remote controller's state cannot be saved and restored
+    "ComanipBridge": FmuSpec("ComanipBridge", "comanip_bridge.py", ("plant", "controller"), False, False),
 }
 
 SUPPORT = "comanip_fmu_support.py"
@@ -123,7 +125,8 @@ def content_hash(spec):
     import pythonfmu
 
     h = hashlib.sha256()
-    meta = [spec.model_identifier, spec.variable_step, pythonfmu.__version__, sys.version_info[:2], _libpython()]
+    meta = [spec.model_identifier, spec.variable_step, spec.get_set_state, pythonfmu.__version__,
+            sys.version_info[:2], _libpython()]
     h.update(json.dumps(meta).encode())
     for rel, path in [*_inputs(spec), (Path("orchestrator/fmu_build.py"), Path(__file__))]:  # and how we build
         h.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
@@ -172,7 +175,8 @@ def build_fmu(spec, out_dir, force=False):
         script = stage / spec.script
         shutil.copy2(FMU_SOURCES / spec.script, script)
         built = Path(tmp) / target.name
-        options = {"canHandleVariableCommunicationStepSize": spec.variable_step, "canGetAndSetFMUstate": True}
+        options = {"canHandleVariableCommunicationStepSize": spec.variable_step,
+                   "canGetAndSetFMUstate": spec.get_set_state}
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]))
         proc = subprocess.run(
             [sys.executable, "-c", _CHILD, str(script), str(built), repr(options), *project],

@@ -8,10 +8,6 @@ Gauss-Seidel order and the step size are unchanged.  The bridge has other
 parameters than the controller (host, port, timeout_s, mode; the controller's
 own live on the target, see ``comanip target``), so the SSD binds ``hil.ssv``:
 the Plant and Human entries of ``paper.ssv`` only.
-
-The bridge's String parameter ``host`` is left out of the SSD's connectors: the
-SSD reader and the master handle Real, Integer and Boolean connectors only.  It
-keeps its default, 127.0.0.1.
 """
 
 import sys
@@ -27,7 +23,7 @@ __all__ = ["HIL_SSD", "HIL_SSV", "BRIDGE", "hil_system", "hil_parameters", "writ
 HIL_SSD = "comanip-hil.ssd"
 HIL_SSV = "hil.ssv"
 BRIDGE = "ComanipBridge"
-_SSD_TYPES = ("Real", "Integer", "Boolean")
+_SSD_TYPES = ("Real", "Integer", "Boolean", "String")
 
 
 def hil_system(fmu_paths, source_dir="resources"):

@@ -190,6 +190,10 @@ class _Instance:
                 self.fmu.setInteger([v.valueReference], [int(float(value))])
             elif v.type == "Boolean":
                 self.fmu.setBoolean([v.valueReference], [bool(value)])
+            elif v.type == "String":
+                if not isinstance(value, str):
+                    raise ValueError
+                self.fmu.setString([v.valueReference], [value])
             else:
                 raise SimulationError(f"{where}: {self.name}.{name} has unsupported type {v.type}")
         except (TypeError, ValueError):
@@ -406,8 +410,8 @@ class CoSimulation:
         progress = self.options.progress
         tick = max(1, n // 100)
         pace = self.options.real_time
-        overruns = 0
-        wall0 = time.perf_counter()
+        overruns, max_lag = 0, 0.0
+        wall0 = start = time.perf_counter()
         k = 0
         error = None
         interrupted = False
@@ -456,11 +460,15 @@ class CoSimulation:
                 if progress is not None and k % tick == 0:
                     progress(k, n)
                 if pace:
+                    # soft real time: step k ends at wall0 + (k + 1) h; a step that ends late is an
+                    # overrun, and the schedule restarts from now (no catching up in a burst)
                     ahead = (k + 1) * h - (time.perf_counter() - wall0)
                     if ahead > 0:
                         time.sleep(ahead)
-                    elif ahead < -h:
+                    else:
                         overruns += 1
+                        max_lag = max(max_lag, -ahead)
+                        wall0 += -ahead
             k = n
         except SimulationError as exc:
             error = str(exc)
@@ -471,11 +479,11 @@ class CoSimulation:
         finally:
             if previous is not None:
                 signal.signal(signal.SIGINT, previous)
-        wall = time.perf_counter() - wall0
+        wall = time.perf_counter() - start
         rows.append(row(t0 + k * h))
         info = {"steps": k, "wall_time_s": wall, "h": h, "scheme": self.scheme,
                 "real_time_factor": (k * h) / wall if wall > 0 else float("inf"), "overruns": overruns,
-                "complete": error is None}
+                "max_lag_s": max_lag, "complete": error is None}
         result = Result(self.columns, np.array(rows, dtype=float), info)
         if error is not None:
             info["error"] = error

@@ -63,4 +63,5 @@ def mode_metrics(result, T, T0, F_max, min_force=1.0):
     out["real_time_factor"] = _none_if_nan(float(info["real_time_factor"])) if "real_time_factor" in info else None
     if info.get("real_time"):
         out["overruns"] = int(info.get("overruns", 0))
+        out["max_lag_s"] = float(info.get("max_lag_s", 0.0))
     return out

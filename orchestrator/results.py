@@ -6,10 +6,11 @@ file that looks complete is complete.  A run that stopped early is written with
 ``.partial`` in its name and a ``# partial`` first line.
 """
 
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .files import write_atomic
 
 __all__ = ["Result", "write_atomic"]
 
@@ -54,11 +55,3 @@ class Result:
         return cls(names, data)
 
 
-def write_atomic(path, text):
-    path = os.fspath(path)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)

@@ -2,7 +2,7 @@
 
 The reader supports what the master can run and names everything else in a
 clear ``SSPError`` rather than ignoring it: FMU components; Real, Integer and
-Boolean connectors; connections between component connectors, optionally with a
+Boolean connectors (String ones for parameters); connections between component connectors, optionally with a
 LinearTransformation; parameter bindings on the system or on a component, inline
 (ssd:ParameterValues) or external (an SSV file), with an optional prefix; the
 DefaultExperiment with the OSP step-size annotation; comanip's master
@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .results import write_atomic
+from .files import write_atomic
 from .ssv import SSC_NS, SSV_NS, SSVError, read_ssv, ssv_values
 from .xmlsafe import UnsafeXML, parse_xml_file
 
@@ -38,7 +38,7 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 COMANIP_NS = "https://comanip.invalid/ssp/master"
 COMANIP_ANNOTATION = "org.comanip.master"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
-VALUE_TYPES = ("Real", "Integer", "Boolean")
+VALUE_TYPES = ("Real", "Integer", "Boolean", "String")  # String: parameters only (the master connects no Strings)
 
 
 class SSPError(ValueError):
@@ -132,10 +132,10 @@ def _parse_connectors(el, path, owner):
             raise SSPError(f"{where}: unknown kind {kind!r} (one of {', '.join(kinds)})")
         typed = [t for t in c if t.tag.startswith(f"{{{SSC_NS}}}")]
         if not typed:
-            raise SSPError(f"{where}: no type element (ssc:Real, ssc:Integer or ssc:Boolean)")
+            raise SSPError(f"{where}: no type element (ssc:Real, ssc:Integer, ssc:Boolean or ssc:String)")
         tname = _local(typed[0].tag)
         if tname not in VALUE_TYPES:
-            raise SSPError(f"{where}: connector type {tname!r} is not supported (Real, Integer, Boolean)")
+            raise SSPError(f"{where}: connector type {tname!r} is not supported (Real, Integer, Boolean, String)")
         if name in out:
             raise SSPError(f"{where}: duplicate connector name")
         out[name] = Connector(name, kind, tname, typed[0].get("unit"))

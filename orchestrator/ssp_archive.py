@@ -17,7 +17,7 @@ import zipfile
 from pathlib import Path, PurePosixPath
 
 from . import SSP_DIR
-from .results import write_atomic
+from .files import write_atomic
 from .ssd import Connector, SSPError, read_ssd, ssd_text
 
 __all__ = ["UnsafeArchive", "pack", "unpack", "open_ssp", "check_zip", "validate", "DEFAULT_SSD",

@@ -1,12 +1,12 @@
 """SSP 1.0 parameter sets (SSV files): read and write ``{'Component.parameter': value}``.
 
 Names use SSP's dot notation from the system level ("Controller.K_0").
-Values are Real, Integer or Boolean.
+Values are Real, Integer, Boolean or String.
 """
 
 import xml.etree.ElementTree as ET
 
-from .results import write_atomic
+from .files import write_atomic
 from .xmlsafe import parse_xml_file
 
 __all__ = ["SSV_NS", "SSC_NS", "read_ssv", "write_ssv", "ssv_values", "parameter_set_element", "SSVError"]
@@ -20,6 +20,8 @@ class SSVError(ValueError):
 
 
 def _fmt(value):
+    if isinstance(value, str):
+        return "String", value
     if isinstance(value, bool):
         return "Boolean", "true" if value else "false"
     if isinstance(value, int):
@@ -55,7 +57,7 @@ def write_ssv(path, values, name="parameters", description=None):
 
 
 def read_ssv(path):
-    """{'Component.parameter': value} from an SSV file (Real -> float, Integer -> int, Boolean -> bool)."""
+    """{'Component.parameter': value} from an SSV file (Real: float, Integer: int, Boolean: bool, String: str)."""
     return ssv_values(parse_xml_file(path), path)
 
 
@@ -82,8 +84,13 @@ def ssv_values(root, path):
                 if text not in ("true", "false", "1", "0"):
                     raise ValueError(text)
                 value = text in ("true", "1")
+            elif kind == "String":
+                if text is None:
+                    raise ValueError(text)
+                value = text
             else:
-                raise SSVError(f"{path}: parameter {name!r} has unsupported type {kind!r} (Real, Integer, Boolean)")
+                raise SSVError(f"{path}: parameter {name!r} has unsupported type {kind!r} "
+                               "(Real, Integer, Boolean, String)")
         except (TypeError, ValueError):
             raise SSVError(f"{path}: parameter {name!r} has a bad {kind} value {text!r}") from None
         out[name] = value

@@ -15,7 +15,12 @@ class Driven:
         self.unzipdir = unzipdir or extract(str(path))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
-        self.fmu.instantiate()
+        # fmpy's native logger proxy keeps one process-wide Python logger: use the master's, kept alive
+        from orchestrator.master import _callbacks_for
+
+        self.messages = []
+        self.callbacks = _callbacks_for(instance_name, self.messages)
+        self.fmu.instantiate(callbacks=self.callbacks)
         self.initialise(parameters, inputs_at_init)
 
     def initialise(self, parameters=None, inputs_at_init=None):

@@ -98,3 +98,25 @@ def test_interrupted_run_is_marked_partial(fmus, tmp_path):
     part = Result.from_csv(partial)
     assert 0.0 < part.time[-1] < 20.0
     assert not (tmp_path / "es.csv").exists()
+
+
+def test_string_parameters_pass_through_set_and_ssv(tmp_path):
+    from orchestrator import SSP_DIR
+    from orchestrator.cli_run import parse_assignment
+    from orchestrator.ssd import read_ssd
+    from orchestrator.ssv import read_ssv, write_ssv
+
+    system = read_ssd(SSP_DIR / "comanip-hil.ssd")
+    assert system.components["Controller"].connectors["host"].type == "String"
+    assert parse_assignment("Controller.host=::1", system) == ("Controller.host", "::1")
+    assert parse_assignment("Controller.port=5005", system) == ("Controller.port", 5005)
+    path = write_ssv(tmp_path / "s.ssv", {"Controller.host": "localhost", "Controller.timeout_s": 0.5})
+    assert read_ssv(path) == {"Controller.host": "localhost", "Controller.timeout_s": 0.5}
+
+
+def test_real_time_run_reports_overruns(fmus, tmp_path):
+    out = comanip("run", "--stop-time", "0.05", "--mode", "es", "--no-plots", "--real-time", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    m = json.loads((tmp_path / "metrics.json").read_text())["es"]
+    assert m["steps"] == 500 and 0 <= m["overruns"] <= 500 and m["max_lag_s"] >= 0.0
+    assert m["wall_time_s"] >= 0.05 * 0.999  # paced: never faster than real time
