@@ -26,6 +26,11 @@ import numpy as np
 
 from .results import Result
 
+try:
+    from fmpy.fmi1 import FMICallException
+except ImportError:  # pragma: no cover - fmpy is a dependency
+    FMICallException = Exception
+
 __all__ = ["CoSimulation", "SimulationError", "MasterOptions", "resolve_fmu"]
 
 
@@ -62,11 +67,7 @@ def resolve_fmu(system, comp):
     raise SimulationError(f"component {comp.name}: FMU {comp.source!r} not found (looked for {path})")
 
 
-_TYPES = {
-    "Real": (ctypes.c_double, "Real"),
-    "Integer": (ctypes.c_int, "Integer"),
-    "Boolean": (ctypes.c_int, "Boolean"),
-}
+_TYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}  # connectable types
 
 
 # fmpy's native logger proxy keeps ONE global Python logger (the last one given to
@@ -110,10 +111,10 @@ _EXTRACTED = {}
 def _extracted(fmu_path):
     """The folder an FMU is extracted to, once per process and FMU content.
 
-    pythonfmu caches the slave module in the shared interpreter; deleting the
-    folder of an earlier instance makes a later fmi2Instantiate of the same FMU
-    crash (seen with pythonfmu 0.7.0).  So folders are reused and removed only at
-    interpreter exit, after every instance has been freed.
+    Reused by later instances (a sweep does not unzip again) and removed only at
+    interpreter exit, after every instance has been freed: with pythonfmu 0.7.0 a
+    slave module cached from a deleted folder crashed the next fmi2Instantiate
+    (comanip's slaves also forget their module, but other pythonfmu FMUs may not).
     """
     from fmpy import extract
 
@@ -148,6 +149,7 @@ class _Instance:
         self.messages = log
 
         self.callbacks = _callbacks_for(name, log)
+        self.sink = self.callbacks.componentEnvironment
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=False)
@@ -169,11 +171,11 @@ class _Instance:
         """Allocate the value arrays once the connected inputs and outputs are known."""
         self.in_vr, self.in_val, self.out_vr, self.out_val = {}, {}, {}, {}
         for kind, names in self.inputs.items():
-            ctype = _TYPES[kind][0]
+            ctype = _TYPES[kind]
             self.in_vr[kind] = (ctypes.c_uint * len(names))(*[self.variables[n].valueReference for n in names])
             self.in_val[kind] = (ctype * len(names))()
         for kind, names in self.outputs.items():
-            ctype = _TYPES[kind][0]
+            ctype = _TYPES[kind]
             self.out_vr[kind] = (ctypes.c_uint * len(names))(*[self.variables[n].valueReference for n in names])
             self.out_val[kind] = (ctype * len(names))()
 
@@ -198,6 +200,8 @@ class _Instance:
                 raise SimulationError(f"{where}: {self.name}.{name} has unsupported type {v.type}")
         except (TypeError, ValueError):
             raise SimulationError(f"{where}: {self.name}.{name} = {value!r} is not a valid {v.type}") from None
+        except FMICallException as exc:
+            raise SimulationError(f"{where}: the FMU refused {self.name}.{name} = {value!r} ({exc})") from None
 
 
 def _raw(function):
@@ -314,8 +318,11 @@ class CoSimulation:
                                       f"(components: {', '.join(self.instances)})")
             per.setdefault(comp, []).append((name, value))
         for inst in self.order:
-            inst.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + self.n_steps * self.h)
-            inst.fmu.enterInitializationMode()
+            try:
+                inst.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + self.n_steps * self.h)
+                inst.fmu.enterInitializationMode()
+            except FMICallException as exc:
+                raise SimulationError(self._failure(inst, "setting up the experiment", exc)) from None
             for name, value in per.get(inst.name, []):
                 inst.set_parameter(name, value, f"parameter {inst.name}.{name}")
         # exchange start values so inputs are consistent, then leave initialisation
@@ -517,6 +524,7 @@ class CoSimulation:
                 inst.fmu.freeInstance()
             except Exception:
                 pass
+            _LOG_SINKS.pop(inst.sink, None)
 
     def __enter__(self):
         return self
@@ -524,7 +532,3 @@ class CoSimulation:
     def __exit__(self, *exc):
         self.close()
         return False
-
-
-def _env_flag(name):
-    return os.environ.get(name, "") not in ("", "0")
