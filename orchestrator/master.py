@@ -204,6 +204,18 @@ class _Instance:
             raise SimulationError(f"{where}: the FMU refused {self.name}.{name} = {value!r} ({exc})") from None
 
 
+def _runs(plan):
+    """Plain transfers (di, src, si) grouped into contiguous runs (d0, d1, src, s0, s1) for slice copies."""
+    runs = []
+    for di, src, si, _, _ in sorted(plan, key=lambda p: p[0]):
+        if runs and runs[-1][2] is src and runs[-1][1] == di and runs[-1][4] == si:
+            d0, _, _, s0, _ = runs[-1]
+            runs[-1] = (d0, di + 1, src, s0, si + 1)
+        else:
+            runs.append((di, di + 1, src, si, si + 1))
+    return tuple(runs)
+
+
 def _raw(function):
     """The same C function without argtypes (arguments must be ctypes objects or ints), keeping the GIL.
 
@@ -377,18 +389,17 @@ class CoSimulation:
             vals = inst.in_val[kind]
             simple = all(f is None for (_, _, _, f, _) in plan)
             sets.append((_raw(inst.c_set[kind]), inst.in_vr[kind], ctypes.c_size_t(len(vals)), vals,
-                         tuple((di, src, si) for di, src, si, _, _ in plan), None if simple else plan, kind))
-        gets = [(_raw(inst.c_get[kind]), inst.out_vr[kind], ctypes.c_size_t(len(vals)), vals, kind)
-                for kind, vals in inst.out_val.items()] if with_get else []
+                         _runs(plan) if simple else None, None if simple else plan, kind))
+        gets = self._gets(inst) if with_get else ()
         failure = self._failure
         c_double = ctypes.c_double
         c_h = c_double(self.h)
 
         def step(t, h):
-            for c_set, vr, n, vals, plain, plan, kind in sets:
+            for c_set, vr, n, vals, runs, plan, kind in sets:
                 if plan is None:
-                    for di, src, si in plain:
-                        vals[di] = src[si]
+                    for d0, d1, src, s0, s1 in runs:
+                        vals[d0:d1] = src[s0:s1]
                 else:
                     for di, src, si, factor, offset in plan:
                         v = src[si]
@@ -433,7 +444,7 @@ class CoSimulation:
         def row(t):
             r = [t]
             for arr in record:
-                r.extend(arr)
+                r += arr[:]  # slicing a ctypes array is ~3x faster than iterating it
             return r
 
         try:
@@ -443,7 +454,7 @@ class CoSimulation:
         try:
             if jacobi:
                 steppers = [self._stepper(inst, with_get=False) for inst in order]
-                getters = [self._stepper_get(inst) for inst in order]
+                getters = [self._getter(inst) for inst in order]
             else:
                 steppers = [self._stepper(inst) for inst in head]
                 last_step = self._stepper(last)
@@ -500,12 +511,22 @@ class CoSimulation:
             progress(n, n)
         return result
 
-    def _stepper_get(self, inst):
+    @staticmethod
+    def _gets(inst):
+        """(raw get function, value references, count, values, type) per value type of an instance."""
+        return tuple((_raw(inst.c_get[kind]), inst.out_vr[kind], ctypes.c_size_t(len(vals)), vals, kind)
+                     for kind, vals in inst.out_val.items())
+
+    def _getter(self, inst):
+        """A closure getting every recorded output of one instance (Jacobi: after all have stepped)."""
+        comp = ctypes.c_void_p(inst.component)
+        gets = self._gets(inst)
+        failure = self._failure
+
         def get(t):
-            try:
-                self._call(inst, "get")
-            except SimulationError as exc:
-                raise SimulationError(f"{exc} at t = {t:.6g} s") from None
+            for c_get, vr, n, vals, kind in gets:
+                if c_get(comp, vr, n, vals) > 1:
+                    raise SimulationError(failure(inst, f"fmi2Get{kind} at t = {t:.6g} s", "error"))
 
         return get
 
