@@ -31,6 +31,8 @@ class ArmPlant:
         self.q0 = (require_finite("q1_0", q0[0]), require_finite("q2_0", q0[1]))
         self.dq0 = (require_finite("dq1_0", dq0[0]), require_finite("dq2_0", dq0[1]))
         self.dynamics = make_dynamics(arm)
+        # laws that offer a plain function (ExponentialMass) are called through it on every stage
+        self.mass_function = mass_law.function() if hasattr(mass_law, "function") else mass_law
         self.reset()
 
     def reset(self):
@@ -68,7 +70,7 @@ class ArmPlant:
         return (q1, q2, w1, w2)
 
     def _rk4(self, t, dt, n, q1, q2, w1, w2, tau1, tau2, fx, fy):
-        mass_law, f = self.mass_law, self.dynamics
+        mass_law, f = self.mass_function, self.dynamics
         half = 0.5 * dt
         for i in range(n):
             ts = t + i * dt

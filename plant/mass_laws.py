@@ -23,6 +23,13 @@ class ExponentialMass:
             return self.m_final
         return self.m_final + self.m_delta * math.exp(-t / self.m_tau)
 
+    def function(self):
+        """The same law as a plain function of t [s] (cheaper to call on every RK stage)."""
+        m_final, m_delta, m_tau, exp = self.m_final, self.m_delta, self.m_tau, math.exp
+        if m_delta == 0.0:
+            return lambda t: m_final
+        return lambda t: m_final + m_delta * exp(-t / m_tau)
+
     def bounds(self):
         """(min, max) of m over t >= 0 [kg]."""
         ends = (self.m_final, self.m_final + self.m_delta)
