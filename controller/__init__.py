@@ -4,11 +4,12 @@
 and is never imported by FMU code.
 """
 
-from . import parameters
+from . import interface, parameters
 from .controller import MODE_BASELINE, MODE_ES, ControllerFault, ControllerParams, EstimateScaleController
 from .estimator import IntegratorChainEstimator, psi
 
 __all__ = [
+    "interface",
     "parameters",
     "ControllerFault",
     "ControllerParams",

@@ -34,6 +34,7 @@ _PROTOCOL = os.path.join(_HERE, "comanip_private", "controller", "hil_protocol.p
 if not os.path.exists(_PROTOCOL):  # not bundled (the script run from the source tree)
     _PROTOCOL = os.path.join(os.path.dirname(_HERE), "controller", "hil_protocol.py")
 hp = _load("comanip_hil_protocol_bridge", _PROTOCOL)
+interface = _load("comanip_interface_bridge", os.path.join(os.path.dirname(_PROTOCOL), "interface.py"))
 
 Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
 
@@ -47,22 +48,9 @@ class ComanipBridge(Fmi2Slave):
                                                  "then the call fails with fmi2Error"),
         "mode": (1, "1", "0: compensation only (H + LC), 1: estimate/scale (E/S); sent to the target at start"),
     }
-    # exactly ComanipController's inputs and outputs (the tests compare the model descriptions)
-    INPUTS = {
-        "q1": ("rad", "measured absolute angle theta1"),
-        "q2": ("rad", "measured absolute angle theta2"),
-        "dq1": ("rad/s", "measured angular velocity of link 1"),
-        "dq2": ("rad/s", "measured angular velocity of link 2"),
-    }
-    OUTPUTS = {
-        "tau1": ("N.m", "commanded generalised torque on theta1 (tau_lin + J^T F_R)"),
-        "tau2": ("N.m", "commanded generalised torque on theta2 (tau_lin + J^T F_R)"),
-        "F_hat_x": ("N", "estimated human force K_0 eta, x (held through amplification)"),
-        "F_hat_y": ("N", "estimated human force K_0 eta, y (held through amplification)"),
-        "F_R_x": ("N", "robot's commanded Cartesian force on the load, x (tau_lin excluded)"),
-        "F_R_y": ("N", "robot's commanded Cartesian force on the load, y (tau_lin excluded)"),
-        "phase": ("1", "cycle phase: 0 estimation, 1 amplification"),
-    }
+    # exactly ComanipController's inputs and outputs (one table; the tests compare the model descriptions)
+    INPUTS = interface.INPUTS
+    OUTPUTS = interface.OUTPUTS
     INIT_ERRORS = (hp.LinkError,)
 
     def __init__(self, **kwargs):

@@ -25,21 +25,8 @@ class ComanipController(Fmi2Slave):
     description = "Force-sensorless estimate/scale co-manipulation controller (cyclic estimation and amplification)"
     PARAMETERS = controller.parameters.CONTROLLER_PARAMETERS
     TUNABLE = ("Phi",)  # the wanted amplification may change during a run (Psi follows, eq. 31)
-    INPUTS = {
-        "q1": ("rad", "measured absolute angle theta1"),
-        "q2": ("rad", "measured absolute angle theta2"),
-        "dq1": ("rad/s", "measured angular velocity of link 1"),
-        "dq2": ("rad/s", "measured angular velocity of link 2"),
-    }
-    OUTPUTS = {
-        "tau1": ("N.m", "commanded generalised torque on theta1 (tau_lin + J^T F_R)"),
-        "tau2": ("N.m", "commanded generalised torque on theta2 (tau_lin + J^T F_R)"),
-        "F_hat_x": ("N", "estimated human force K_0 eta, x (held through amplification)"),
-        "F_hat_y": ("N", "estimated human force K_0 eta, y (held through amplification)"),
-        "F_R_x": ("N", "robot's commanded Cartesian force on the load, x (tau_lin excluded)"),
-        "F_R_y": ("N", "robot's commanded Cartesian force on the load, y (tau_lin excluded)"),
-        "phase": ("1", "cycle phase: 0 estimation, 1 amplification"),
-    }
+    INPUTS = controller.interface.INPUTS
+    OUTPUTS = controller.interface.OUTPUTS
     INIT_ERRORS = (plant.ParameterError,)
 
     def _params(self):

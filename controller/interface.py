@@ -1,0 +1,25 @@
+"""The controller's FMI interface: its inputs and outputs, name -> (unit, description).
+
+One table for the controller FMU and the HIL bridge, which must have exactly the
+same inputs and outputs so that an SSP can swap one for the other.
+Standard library only (loaded by both FMUs).
+"""
+
+__all__ = ["INPUTS", "OUTPUTS"]
+
+INPUTS = {
+    "q1": ("rad", "measured absolute angle theta1"),
+    "q2": ("rad", "measured absolute angle theta2"),
+    "dq1": ("rad/s", "measured angular velocity of link 1"),
+    "dq2": ("rad/s", "measured angular velocity of link 2"),
+}
+
+OUTPUTS = {
+    "tau1": ("N.m", "commanded generalised torque on theta1 (tau_lin + J^T F_R)"),
+    "tau2": ("N.m", "commanded generalised torque on theta2 (tau_lin + J^T F_R)"),
+    "F_hat_x": ("N", "estimated human force K_0 eta, x (held through amplification)"),
+    "F_hat_y": ("N", "estimated human force K_0 eta, y (held through amplification)"),
+    "F_R_x": ("N", "robot's commanded Cartesian force on the load, x (tau_lin excluded)"),
+    "F_R_y": ("N", "robot's commanded Cartesian force on the load, y (tau_lin excluded)"),
+    "phase": ("1", "cycle phase: 0 estimation, 1 amplification"),
+}
