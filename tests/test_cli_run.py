@@ -120,3 +120,21 @@ def test_real_time_run_reports_overruns(fmus, tmp_path):
     m = json.loads((tmp_path / "metrics.json").read_text())["es"]
     assert m["steps"] == 500 and 0 <= m["overruns"] <= 500 and m["max_lag_s"] >= 0.0
     assert m["wall_time_s"] >= 0.05 * 0.999  # paced: never faster than real time
+
+
+def test_progress_bar_only_on_a_terminal():
+    import io
+
+    from orchestrator.cli_run import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, pipe = Terminal(), io.StringIO()
+    for stream in (tty, pipe):
+        bar = Progress("es", stream)
+        for k in (0, 50, 100):
+            bar(k, 100)
+    assert "100.0%" in tty.getvalue() and "[" in tty.getvalue() and tty.getvalue().endswith("\n")
+    assert pipe.getvalue() == ""

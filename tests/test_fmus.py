@@ -227,3 +227,17 @@ def test_fifty_fresh_processes_exit_zero(fmus, tmp_path):
             outputs.add(out.strip())
     assert failures == []
     assert len(outputs) == 1 and next(iter(outputs)).startswith("ok")
+
+
+def test_non_finite_input_is_an_error_with_message(fmus):
+    from fmpy.fmi1 import FMICallException
+
+    d = Driven(fmus["ComanipController"])
+    try:
+        d.set("q1", float("nan"))
+        d.set("q2", 2.0)
+        with pytest.raises(FMICallException, match="status 3"):
+            d.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-4)
+    finally:
+        d.fmu.freeInstance()
+    assert any(status == 3 and "non-finite input" in text for _, status, text in d.messages), d.messages
