@@ -94,15 +94,21 @@ class Progress:
         self.stream.flush()
 
 
-def _effective(params, key, default):
-    return params.get(key, default)
+def cycle_settings(params):
+    """(T, T0, Phi, F_max) of a run: its parameters, else the paper's defaults."""
+    from controller.parameters import CONTROLLER_PARAMETERS as C
+    from plant.parameters import HUMAN_PARAMETERS as H
+
+    return (params.get("Controller.T", C["T"][0]), params.get("Controller.T0", C["T0"][0]),
+            params.get("Controller.Phi", C["Phi"][0]), params.get("Human.F_max", H["F_max"][0]))
 
 
 def run_modes(system, modes, args, parameters):
-    """Run each mode; returns ({mode: Result}, {mode: metrics}, failure or None). Writes CSVs as it goes."""
-    from controller.parameters import CONTROLLER_PARAMETERS
-    from plant.parameters import HUMAN_PARAMETERS
+    """Run each mode; returns ({mode: Result}, {mode: metrics}, failure or None).
 
+    Each CSV is on disk before the FMUs are freed (pythonfmu processes have been
+    seen to abort while freeing).
+    """
     from .master import CoSimulation, MasterOptions, SimulationError
     from .metrics import mode_metrics
 
@@ -123,6 +129,8 @@ def run_modes(system, modes, args, parameters):
         try:
             sim = CoSimulation(system, options)
             result = sim.run()
+            result.info["real_time"] = args.real_time
+            result.to_csv(final)
         except SimulationError as exc:
             if exc.result is not None:
                 exc.result.to_csv(partial, partial=True, header_note=str(exc))
@@ -131,12 +139,8 @@ def run_modes(system, modes, args, parameters):
         finally:
             if sim is not None:
                 sim.close()
-        result.info["real_time"] = args.real_time
-        result.to_csv(final)
         results[mode] = result
-        T = _effective(params, "Controller.T", CONTROLLER_PARAMETERS["T"][0])
-        T0 = _effective(params, "Controller.T0", CONTROLLER_PARAMETERS["T0"][0])
-        F_max = _effective(params, "Human.F_max", HUMAN_PARAMETERS["F_max"][0])
+        T, T0, _, F_max = cycle_settings(params)
         if args.output_interval == 1:
             metrics[mode] = mode_metrics(result, T, T0, F_max)
         else:
@@ -201,9 +205,6 @@ class _Plain:
 
 
 def run(args):
-    from controller.parameters import CONTROLLER_PARAMETERS
-    from plant.parameters import HUMAN_PARAMETERS
-
     from .cli import UserError
     from .files import write_atomic
     from .ssd import SSPError
@@ -242,12 +243,7 @@ def run(args):
         if not args.no_plots and results and args.output_interval == 1:
             from .plots import plot_all
 
-            merged = dict(system.parameters)
-            merged.update(parameters)
-            T = merged.get("Controller.T", CONTROLLER_PARAMETERS["T"][0])
-            T0 = merged.get("Controller.T0", CONTROLLER_PARAMETERS["T0"][0])
-            Phi = merged.get("Controller.Phi", CONTROLLER_PARAMETERS["Phi"][0])
-            F_max = merged.get("Human.F_max", HUMAN_PARAMETERS["F_max"][0])
+            T, T0, Phi, F_max = cycle_settings({**system.parameters, **parameters})
             for p in plot_all(results, args.out, T, T0, Phi, F_max):
                 print(f"figure: {p}")
         print(f"metrics: {args.out / 'metrics.json'}")
