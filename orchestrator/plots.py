@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .metrics import cycle_indices, per_cycle_amplification
+from .metrics import per_cycle_amplification
 
 __all__ = ["plot_all", "fig6_estimation", "fig7_displacement", "fig8_human_force", "mass_and_amplification"]
 
@@ -125,7 +125,6 @@ def plot_all(runs, out_dir, T, T0, Phi, F_max):
     out_dir = Path(out_dir)
     paths = []
     if "es" in runs:
-        cycle_indices(runs["es"], T, T0)
         p = out_dir / "fig6_estimation.png"
         fig6_estimation(runs["es"], p, T, T0)
         paths.append(p)
