@@ -109,6 +109,7 @@ def run_modes(system, modes, args, parameters):
     Each CSV is on disk before the FMUs are freed (pythonfmu processes have been
     seen to abort while freeing).
     """
+    from .files import write_atomic
     from .master import CoSimulation, MasterOptions, SimulationError
     from .metrics import mode_metrics
 
@@ -147,6 +148,7 @@ def run_modes(system, modes, args, parameters):
             metrics[mode] = {"steps": result.info["steps"], "wall_time_s": result.info["wall_time_s"],
                              "real_time_factor": result.info["real_time_factor"],
                              "note": "cycle metrics need --output-interval 1"}
+        write_atomic(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")  # after every mode
         print(f"{mode}: {final} ({result.info['steps']} steps, {result.info['wall_time_s']:.2f} s wall, "
               f"real-time factor {result.info['real_time_factor']:.2f})")
     return results, metrics, None
@@ -206,7 +208,6 @@ class _Plain:
 
 def run(args):
     from .cli import UserError
-    from .files import write_atomic
     from .ssd import SSPError
     from .ssv import SSVError, read_ssv
 
@@ -234,9 +235,8 @@ def run(args):
             parameters[key] = value
         modes = ["es", "baseline"] if args.mode == "both" else [args.mode]
         args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "metrics.json").unlink(missing_ok=True)
         results, metrics, failure = run_modes(system, modes, args, parameters)
-        if metrics:
-            write_atomic(args.out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
         if failure:
             print(f"comanip run: error: {failure}", file=sys.stderr)
             return 1
