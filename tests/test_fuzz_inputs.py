@@ -169,27 +169,38 @@ def edited(draw, base, fragments):
     return _serialise(root)
 
 
+BYTE_DAMAGE = ("truncate", "flip", "garbage", "binary")
+
+
+def damaged(draw, data, how, garbage, binary):
+    """``data`` damaged as ``how`` (one of BYTE_DAMAGE) says: cut short, one byte flipped, ``garbage``
+    (min, max) random bytes appended, or replaced by at most ``binary`` random bytes."""
+    if how == "truncate" and data:
+        return data[:draw(st.integers(0, len(data) - 1))]
+    if how == "flip" and data:
+        i = draw(st.integers(0, len(data) - 1))
+        return data[:i] + bytes([data[i] ^ draw(st.integers(1, 255))]) + data[i + 1:]
+    if how == "garbage":
+        return data + draw(st.binary(min_size=garbage[0], max_size=garbage[1]))
+    if how == "binary":
+        return draw(st.binary(max_size=binary))
+    return data
+
+
 @st.composite
 def mutated(draw, documents):
     """A document's bytes, unchanged or broken in one of the ways files from elsewhere are broken."""
     data = draw(documents)
     how = draw(st.sampled_from(["as is"] * 12 + ["truncate", "flip", "utf-16", "doctype", "doctype-utf16",
                                                  "garbage", "binary", "empty", "bom", "insert"]))
-    if how == "truncate" and data:
-        return data[:draw(st.integers(0, len(data) - 1))]
-    if how == "flip" and data:
-        i = draw(st.integers(0, len(data) - 1))
-        return data[:i] + bytes([data[i] ^ draw(st.integers(1, 255))]) + data[i + 1:]
+    if how in BYTE_DAMAGE:
+        return damaged(draw, data, how, garbage=(0, 40), binary=200)
     if how == "utf-16":
         return data.decode().replace('encoding="UTF-8"', 'encoding="UTF-16"').encode("utf-16")
     if how in ("doctype", "doctype-utf16"):
         text = data.decode().replace("?>\n", '?>\n<!DOCTYPE r [<!ENTITY e "&#60;boom/&#62;">]>\n', 1)
         return text.encode() if how == "doctype" else text.replace('encoding="UTF-8"', 'encoding="UTF-16"') \
             .encode("utf-16")
-    if how == "garbage":
-        return data + draw(st.binary(max_size=40))
-    if how == "binary":
-        return draw(st.binary(max_size=200))
     if how == "empty":
         return b""
     if how == "bom":
@@ -407,17 +418,8 @@ def archive_bytes(draw):
                 except (ValueError, OSError, zipfile.BadZipFile, UnicodeError):  # what zipfile refuses to write
                     continue
     data = buf.getvalue()
-    how = draw(st.sampled_from(["as is"] * 12 + ["truncate", "flip", "garbage", "binary"]))
-    if how == "truncate" and data:
-        return data[:draw(st.integers(0, len(data) - 1))]
-    if how == "flip" and data:
-        i = draw(st.integers(0, len(data) - 1))
-        return data[:i] + bytes([data[i] ^ draw(st.integers(1, 255))]) + data[i + 1:]
-    if how == "garbage":
-        return data + draw(st.binary(min_size=1, max_size=60))
-    if how == "binary":
-        return draw(st.binary(max_size=300))
-    return data
+    how = draw(st.sampled_from(["as is"] * 12 + list(BYTE_DAMAGE)))
+    return damaged(draw, data, how, garbage=(1, 60), binary=300) if how in BYTE_DAMAGE else data
 
 
 @FUZZ

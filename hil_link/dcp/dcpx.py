@@ -427,6 +427,20 @@ def _write_ports(parent, tag, ports):
         ET.SubElement(el, "AvailablePort", {"port": str(p)})
 
 
+def _steps_attrs(x):
+    """The step attributes of an Output or of NonRealTime that differ from the schema's defaults."""
+    a = {}
+    if x.default_steps != 1:
+        a["defaultSteps"] = str(x.default_steps)
+    if not x.fixed_steps:
+        a["fixedSteps"] = "false"
+    if x.min_steps is not None:
+        a["minSteps"] = str(x.min_steps)
+    if x.max_steps is not None:
+        a["maxSteps"] = str(x.max_steps)
+    return a
+
+
 def _write_variable(parent, var):
     attrs = {"name": var.name, "valueReference": str(var.value_reference)}
     if var.description is not None:
@@ -435,14 +449,7 @@ def _write_variable(parent, var):
     el = ET.SubElement(parent, "Variable", attrs)
     caus_attrs = {}
     if var.causality == "Output":
-        if var.default_steps != 1:
-            caus_attrs["defaultSteps"] = str(var.default_steps)
-        if not var.fixed_steps:
-            caus_attrs["fixedSteps"] = "false"
-        if var.min_steps is not None:
-            caus_attrs["minSteps"] = str(var.min_steps)
-        if var.max_steps is not None:
-            caus_attrs["maxSteps"] = str(var.max_steps)
+        caus_attrs = _steps_attrs(var)
         if var.initialization:
             caus_attrs["initialization"] = "true"
     caus = ET.SubElement(el, var.causality, caus_attrs)
@@ -470,17 +477,7 @@ def to_xml(desc):
     if desc.soft_real_time:
         ET.SubElement(op, "SoftRealTime")
     if desc.non_real_time is not None:
-        n = desc.non_real_time
-        a = {}
-        if n.default_steps != 1:
-            a["defaultSteps"] = str(n.default_steps)
-        if not n.fixed_steps:
-            a["fixedSteps"] = "false"
-        if n.min_steps is not None:
-            a["minSteps"] = str(n.min_steps)
-        if n.max_steps is not None:
-            a["maxSteps"] = str(n.max_steps)
-        ET.SubElement(op, "NonRealTime", a)
+        ET.SubElement(op, "NonRealTime", _steps_attrs(desc.non_real_time))
     for tag in ("UnitDefinitions", "TypeDefinitions", "VendorAnnotations"):
         if tag in desc.other_elements:
             root.append(copy.deepcopy(desc.other_elements[tag]))
