@@ -2,7 +2,8 @@
 
     python .ci/quick_start.py README.md
 
-Used by .ci/run, so that CI runs exactly what a new user reads.  Standard library only (it runs before anything is installed).
+Used by .ci/run, so that CI runs exactly what a new user reads.  Standard library only (it runs
+before anything is installed).
 """
 
 import re

@@ -53,15 +53,16 @@ PY = sys.executable
 # name: (command, expected exit status, full count, --quick count, description)
 KINDS = {
     "failing-parameter": (
-        [PY, "-m", "orchestrator.cli", "run", "--stop-time", "0.05", "--no-plots", "--set", "Controller.T0=0.02",
+        [PY, "-m", "comanip", "run", "--stop-time", "0.05", "--no-plots", "--set", "Controller.T0=0.02",
          "--out", "{out}"],
         2, 500, 60, "comanip run, es refused by the controller FMU at initialisation (one error line, exit 2)"),
     "short-run": (
-        [PY, "-m", "orchestrator.cli", "run", "--stop-time", "0.05", "--no-plots", "--out", "{out}"],
+        [PY, "-m", "comanip", "run", "--stop-time", "0.05", "--no-plots", "--out", "{out}"],
         0, 200, 30, "comanip run, both modes, 0.05 s"),
     "bench": (
-        [PY, "-m", "orchestrator.cosim.bench", "--stop-time", "0.2", "--repeat", "1", "--no-libcosim", "--no-before"],
-        0, 200, 30, "orchestrator.cosim.bench, 0.2 s"),
+        [PY, "-m", "comanip.orchestrator.cosim.bench", "--stop-time", "0.2", "--repeat", "1", "--no-libcosim",
+         "--no-before"],
+        0, 200, 30, "comanip.orchestrator.cosim.bench, 0.2 s"),
     # not run by default: 15 copies of each FMU (60 shim + wrapper pairs) in one fmpy process, none unloaded
     "many-libraries": (
         [PY, str(Path(__file__).resolve()), "--child-many-libraries", "15", "{out}"],
@@ -171,13 +172,10 @@ def many_libraries_child(copies, folder):
     import zipfile
 
     import numpy as np
+    from comanip.orchestrator.cosim.master import fmi2_callbacks
+    from comanip.orchestrator.fmu_build import fmu_paths
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
-
-    sys.path.insert(0, str(REPO))
-    from orchestrator.master import _callbacks_for
-
-    from orchestrator.fmu_build import fmu_paths
 
     np.linalg.solve(np.eye(50) + 0.1, np.ones(50))  # OpenBLAS up, as in a comanip run
     kept = []
@@ -190,7 +188,7 @@ def many_libraries_child(copies, folder):
                 slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped), modelIdentifier=name,
                                   instanceName=f"{name}{k}")
                 messages = []
-                callbacks = _callbacks_for(f"{name}{k}", messages)
+                callbacks = fmi2_callbacks(f"{name}{k}", messages)
                 slave.instantiate(callbacks=callbacks)
                 if name != "ComanipBridge":  # the bridge needs a HIL target to initialise
                     slave.setupExperiment(startTime=0.0)
@@ -231,7 +229,7 @@ def main(argv=None):
         counts[k] = int(n)
 
     # the FMUs once, before timing (build_fmus only rebuilds what changed)
-    subprocess.run([PY, "-c", "from orchestrator.fmu_build import build_fmus; build_fmus()"], cwd=REPO,
+    subprocess.run([PY, "-c", "from comanip.orchestrator.fmu_build import build_fmus; build_fmus()"], cwd=REPO,
                    env=environment(), check=True)
     print(f"exit stress in {REPO} ({PY}), {args.jobs} process(es) at a time"
           + (f", environment padding {args.env_pad} + {args.env_pad_step} * i bytes"

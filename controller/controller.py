@@ -37,15 +37,14 @@ ControllerFault: a diverging loop is an error, not silent numbers.
 import math
 from dataclasses import dataclass, field
 
-from plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, check_regular, make_arm_terms
-from plant.validation import (
+from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, check_regular, make_arm_terms
+from ..plant.validation import (
     ParameterError,
     check_gains,
     check_schedule,
     require_integer,
     require_positive,
 )
-
 from .estimator import IntegratorChainEstimator, psi
 
 __all__ = [

@@ -5,9 +5,8 @@ K_0..K_5 exist as variables; those above K_p are ignored.
 Each entry: name -> (default, unit, description).
 """
 
-from plant.parameters import ARM_PARAMETERS, make_arm, merged
-from plant.validation import require_integer
-
+from ..plant.parameters import ARM_PARAMETERS, make_arm, merged
+from ..plant.validation import require_integer
 from .controller import MAX_DELAY_STEPS, ControllerParams, EstimateScaleController
 
 __all__ = ["CONTROLLER_PARAMETERS", "CONTROLLER_RANGES", "HOST_PARAMETERS", "MAX_P", "DEFAULT_DELAY_STEPS",

@@ -25,11 +25,9 @@ inside pythonfmu (which would be a "Fatal py exception").  This FMU carries
 its resources, and none of the controller's numerical code.
 """
 
-import importlib
 import importlib.util
 import json
 import os
-import sys
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Status
@@ -40,36 +38,7 @@ _spec = importlib.util.spec_from_file_location(
 support = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(support)
 (interface,) = support.load_private(__file__, "controller/interface.py")
-
-
-def _load_hil_link(names):
-    """The modules ``names`` of this FMU's own copy of the package ``hil_link``, kept out of sys.modules.
-
-    ``hil_link`` uses package-relative imports, so it is imported as a package from
-    ``resources/comanip_private/`` with that folder on sys.path for the duration; other modules
-    named ``hil_link*`` (the host's) are set aside meanwhile and restored, as
-    ``comanip_fmu_support.load_private`` does for the FMUs' packages.  Run from the source tree
-    (no private copy) it is the normal import.
-    """
-    private = os.path.join(os.path.dirname(os.path.abspath(__file__)), support.PRIVATE)
-    if not os.path.isdir(os.path.join(private, "hil_link")):
-        return tuple(importlib.import_module(n) for n in names)
-
-    def ours(key):
-        return key == "hil_link" or key.startswith("hil_link.")
-
-    saved = {k: sys.modules.pop(k) for k in list(sys.modules) if ours(k)}
-    sys.path.insert(0, private)
-    try:
-        return tuple(importlib.import_module(n) for n in names)
-    finally:
-        for k in [k for k in sys.modules if ours(k)]:
-            del sys.modules[k]
-        sys.path.remove(private)
-        sys.modules.update(saved)
-
-
-hp, cd, dcpx = _load_hil_link(("hil_link.comanip_v1", "hil_link.comanip_dcp", "hil_link.dcp.dcpx"))
+hp, cd, dcpx = support.load_private(__file__, "hil_link.comanip_v1", "hil_link.comanip_dcp", "hil_link.dcp.dcpx")
 
 Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
 

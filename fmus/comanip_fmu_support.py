@@ -5,8 +5,8 @@ Every slave script starts by loading this file by path under a name of its own
 FMUs in one process share one interpreter, and a plain ``import`` would give
 every FMU the first one's copy.  Everything else they share is here.
 
-* ``load_private``: the FMU's own copies of the packages (``plant``,
-  ``controller``) or single modules it carries in ``resources/comanip_private/``,
+* ``load_private``: the FMU's own copies of the packages (``comanip.plant``,
+  ``comanip.controller``) or single modules it carries in ``resources/comanip_private/``,
   loaded without touching ``sys.modules``, so an FMU runs the code it carries
   even in a host process that has other versions of those packages loaded.
 * ``declare``: registers a variable with its unit and description; pythonfmu
@@ -195,47 +195,49 @@ def load_module(name, path):
 def load_private(script, *names):
     """The FMU's own copies of ``names`` (a tuple of modules, in order); ``script``: the slave script's ``__file__``.
 
-    A name is a package (``"plant"``) or a single module by its path
-    (``"controller/interface.py"``, loaded by ``load_module`` under a name of
-    this FMU's own).  They are read from ``comanip_private/`` beside the script;
-    the script run from the source tree has none: packages are then imported
-    normally and modules read from the repository.
+    A name is a module of ``comanip`` by its dotted name below it (``"plant"``,
+    ``"hil_link.comanip_v1"``), imported as a package module, or a single module
+    by its path (``"controller/interface.py"``, loaded by ``load_module`` under a
+    name of this FMU's own).  They are read from ``comanip_private/comanip/``
+    beside the script; the script run from the source tree has none: modules are
+    then imported from the installed ``comanip`` and single files read from it.
     """
     here = os.path.dirname(os.path.abspath(script))
     private = os.path.join(here, PRIVATE)
     tag = os.path.splitext(os.path.basename(script))[0]
-    packages = _import_packages(private, [n for n in names if not n.endswith(".py")])
+    modules = _import_private(private, [n for n in names if not n.endswith(".py")])
     out = []
     for name in names:
-        if name in packages:
-            out.append(packages[name])
+        if name in modules:
+            out.append(modules[name])
             continue
-        path = os.path.join(private, name)
+        path = os.path.join(private, "comanip", name)
         if not os.path.exists(path):
-            path = os.path.join(os.path.dirname(here), name)
+            package, _, module = name.partition("/")
+            path = os.path.join(os.path.dirname(importlib.import_module(f"comanip.{package}").__file__), module)
         out.append(load_module(f"{tag}_{name[:-3].replace('/', '_')}", path))
     return tuple(out)
 
 
-def _import_packages(resources, names):
-    """{name: package} of the packages ``names`` found in ``resources`` (or on sys.path if absent there).
+def _import_private(resources, names):
+    """{name: module} of the modules ``comanip.<name>`` from ``resources`` (or the installed comanip if absent there).
 
-    While importing, other modules of those names are moved out of sys.modules
-    and restored afterwards; the private copies are not left in sys.modules.
+    While importing, the host's own ``comanip`` modules, if any, are moved out of
+    sys.modules and restored afterwards; the private copies are not left in sys.modules.
     """
     if not names:
         return {}
-    bundled = all(os.path.isdir(os.path.join(resources, n)) for n in names)
+    bundled = all(os.path.isdir(os.path.join(resources, "comanip", n.split(".")[0])) for n in names)
     if not bundled:  # the script run from the source tree: the normal import
-        return {n: importlib.import_module(n) for n in names}
+        return {n: importlib.import_module(f"comanip.{n}") for n in names}
 
     def ours(key):
-        return key.split(".")[0] in names
+        return key == "comanip" or key.startswith("comanip.")
 
     saved = {k: sys.modules.pop(k) for k in list(sys.modules) if ours(k)}
     sys.path.insert(0, resources)
     try:
-        loaded = {n: importlib.import_module(n) for n in names}
+        loaded = {n: importlib.import_module(f"comanip.{n}") for n in names}
         for k in [k for k in sys.modules if ours(k)]:
             del sys.modules[k]
     finally:

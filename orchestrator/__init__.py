@@ -9,13 +9,25 @@
 * ``files``: writing a file so that one that looks complete is complete.
 
 Imports point down that list (``cli`` → ``sweep`` → ``hil`` → ``cosim`` → ``system``), never up.
-The constants here are the repository's folders that everything else reads.
+The constants here are the package-data folders that everything else reads, found through
+``importlib.resources`` (so they are the same in a source checkout and in an installed wheel).
 """
 
+from importlib import resources
 from pathlib import Path
 
-__all__ = ["REPO_ROOT", "FMU_SOURCES", "SSP_DIR"]
+__all__ = ["FMU_SOURCES", "SSP_DIR", "SOURCE_CHECKOUT"]
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-FMU_SOURCES = REPO_ROOT / "fmus"
-SSP_DIR = REPO_ROOT / "ssp"
+
+def _folder(package):
+    """The folder of a package-data package (a real folder: comanip is never imported from a zip)."""
+    return Path(str(resources.files(package)))
+
+
+FMU_SOURCES = _folder("comanip.fmus")  # the slave scripts, their support module, the shim's C source
+SSP_DIR = _folder("comanip.ssp")  # comanip.ssd and its parameter sets
+
+# The git checkout this code runs from (an editable install), or None (a wheel in site-packages).
+SOURCE_CHECKOUT = Path(__file__).resolve().parent.parent
+if not (SOURCE_CHECKOUT / ".git").exists() or not (SOURCE_CHECKOUT / "pyproject.toml").is_file():
+    SOURCE_CHECKOUT = None

@@ -1,10 +1,16 @@
 """Build the comanip FMUs from ``fmus/`` with pythonfmu.
 
 Each FMU carries in its resources the slave script, ``comanip_fmu_support.py``
-and, under ``comanip_private/``, private copies of the packages it runs
-(``plant``, ``controller`` without ``design``; the bridge: ``hil_link`` and the
-controller's interface table), so it needs nothing at run time but a Python 3
-with the standard library.  A content hash of everything that goes in is stored in the
+and, under ``comanip_private/comanip/``, private copies of the sub-packages of
+``comanip`` it runs (``plant``, ``controller`` without ``design``; the bridge:
+``hil_link`` and the controller's interface table) beside a stub
+``comanip/__init__.py``, so it needs nothing at run time but a Python 3 with the
+standard library.  The sources are package data (``comanip.fmus``, found through
+``importlib.resources``), so a wheel builds the same FMUs as a checkout.
+
+Built FMUs go to a user cache folder, never into the installed package:
+``$COMANIP_FMU_DIR`` if set, else ``$XDG_CACHE_HOME/comanip/fmus`` (``~/.cache/comanip/fmus``);
+``comanip build --out DIR`` builds into DIR instead.  A content hash of everything that goes in is stored in the
 FMU (``resources/comanip_build.json``); an FMU whose hash matches is not rebuilt.
 The pythonfmu builder imports the scripts, so it runs in a child process: the
 building process's ``sys.modules`` stays clean for loading the FMUs afterwards.
@@ -24,13 +30,24 @@ import sys
 import tempfile
 import zipfile
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
-from . import FMU_SOURCES, REPO_ROOT, SSP_DIR
+from . import FMU_SOURCES, SSP_DIR
 
-__all__ = ["FmuSpec", "FMU_SPECS", "DEFAULT_FMU_DIR", "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "BuildError"]
+__all__ = ["FmuSpec", "FMU_SPECS", "DEFAULT_FMU_DIR", "default_fmu_dir", "build_fmus", "build_fmu", "fmu_paths",
+           "find_fmu", "BuildError"]
 
-DEFAULT_FMU_DIR = REPO_ROOT / "build" / "fmus"
+
+def default_fmu_dir(environ=os.environ):
+    """Where built FMUs go: $COMANIP_FMU_DIR, else the user cache ($XDG_CACHE_HOME or ~/.cache)/comanip/fmus."""
+    if environ.get("COMANIP_FMU_DIR"):
+        return Path(environ["COMANIP_FMU_DIR"]).expanduser()
+    cache = environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(cache).expanduser() / "comanip" / "fmus"
+
+
+DEFAULT_FMU_DIR = default_fmu_dir()
 STAMP = "resources/comanip_build.json"
 
 
@@ -59,7 +76,9 @@ FMU_SPECS = {
 }
 
 SUPPORT = "comanip_fmu_support.py"
-PRIVATE = "comanip_private"  # resources/comanip_private/{plant,controller}: not importable by the host by accident
+PRIVATE = "comanip_private"  # resources/comanip_private/comanip/{plant,...}: not importable by the host by accident
+PRIVATE_INIT = ('"""comanip as this FMU carries it: private copies of the sub-packages it runs, nothing else '
+                '(written by comanip.orchestrator.fmu_build)."""\n')
 SHIM_SOURCE = FMU_SOURCES / "native" / "comanip_fmi2_shim.c"
 
 
@@ -107,10 +126,12 @@ def _install_shim(fmu, model_identifier, workdir):
 
 
 def _package_files(name):
-    root = REPO_ROOT / name
-    for path in [root] if root.suffix == ".py" else sorted(root.rglob("*.py")):
-        rel = path.relative_to(REPO_ROOT)
-        if "__pycache__" in rel.parts or rel.parts[:2] == ("controller", "design"):
+    """(path in the FMU under comanip/, source path) of the sub-package ``name`` of comanip, or of one module."""
+    package, _, module = name.partition("/")
+    root = Path(str(resources.files(f"comanip.{package}")))
+    for path in [root / module] if module else sorted(root.rglob("*.py")):
+        rel = Path("comanip", package, path.relative_to(root))
+        if "__pycache__" in rel.parts or rel.parts[1:3] == ("controller", "design"):
             continue
         yield rel, path
 
@@ -132,6 +153,7 @@ def content_hash(spec):
     h.update(json.dumps(meta).encode())
     for rel, path in [*_inputs(spec), (Path("orchestrator/fmu_build.py"), Path(__file__))]:  # and how we build
         h.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
+    h.update(PRIVATE_INIT.encode())
     return h.hexdigest()
 
 
@@ -170,6 +192,7 @@ def build_fmu(spec, out_dir, force=False):
             dest = stage / PRIVATE / rel
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(path, dest)
+        (stage / PRIVATE / "comanip" / "__init__.py").write_text(PRIVATE_INIT)
         project.append(str(stage / PRIVATE))
         shutil.copy2(FMU_SOURCES / SUPPORT, stage / SUPPORT)
         project.append(str(stage / SUPPORT))
@@ -180,10 +203,9 @@ def build_fmu(spec, out_dir, force=False):
         built = Path(tmp) / target.name
         options = {"canHandleVariableCommunicationStepSize": spec.variable_step,
                    "canGetAndSetFMUstate": spec.get_set_state}
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]))
-        proc = subprocess.run(
+        proc = subprocess.run(  # the script loads the staged private copies: the child needs only pythonfmu
             [sys.executable, "-c", _CHILD, str(script), str(built), json.dumps(options), *project],
-            cwd=tmp, env=env, capture_output=True, text=True,
+            cwd=tmp, capture_output=True, text=True,
         )
         if proc.returncode != 0 or not built.exists():
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
@@ -224,7 +246,7 @@ def find_fmu(base_dir, source, build=True):
     made in code), if ``source`` names one of comanip's own FMUs
     (``resources/ComanipPlant.fmu``), the one ``comanip build`` makes: built if missing
     or stale when ``build``, otherwise only if it is there already.  Any other SSD or
-    archive must bring its FMUs: nothing is looked up, or built, in ``build/fmus`` for it.
+    archive must bring its FMUs: nothing is looked up, or built, in the FMU cache for it.
     """
     path = Path(base_dir or ".") / source
     if path.exists():

@@ -1,4 +1,4 @@
-"""Shared fixtures: the FMUs are built once per session (into build/fmus, reused when up to date); the
+"""Shared fixtures: the FMUs are built once per session (into the FMU cache folder, reused when up to date); the
 in-process reference the HIL tests compare with, once per session."""
 
 import pytest
@@ -6,7 +6,7 @@ import pytest
 
 @pytest.fixture(scope="session")
 def fmus():
-    from orchestrator.fmu_build import fmu_paths
+    from comanip.orchestrator.fmu_build import fmu_paths
 
     return fmu_paths()
 

@@ -22,10 +22,10 @@ import uuid
 from pathlib import Path
 
 import pytest
+from comanip.hil_link.dcp import dcpx
+from comanip.hil_link.dcp.constants import DataType
+from comanip.orchestrator.hil.dcpx_schema import extract_xsd
 
-from hil_link.dcp import dcpx
-from hil_link.dcp.constants import DataType
-from orchestrator.hil.dcpx_schema import extract_xsd
 from tests.optional import unavailable
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,7 +16,7 @@ class Driven:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
         # fmpy's native logger proxy keeps one process-wide Python logger: use the master's, kept alive
-        from orchestrator.cosim.master import fmi2_callbacks
+        from comanip.orchestrator.cosim.master import fmi2_callbacks
 
         self.messages = []
         self.callbacks = fmi2_callbacks(instance_name, self.messages)

@@ -6,8 +6,7 @@ import random
 import numpy as np
 import pytest
 import sympy as sp
-
-from plant.arm import (
+from comanip.plant.arm import (
     PAPER_ARM,
     ArmParams,
     coriolis,
@@ -20,8 +19,8 @@ from plant.arm import (
     mass_matrix,
     tip_velocity,
 )
-from plant.integrator import ArmPlant
-from plant.mass_laws import ConstantMass
+from comanip.plant.integrator import ArmPlant
+from comanip.plant.mass_laws import ConstantMass
 
 RNG = random.Random(20261213)
 

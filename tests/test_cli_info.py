@@ -5,7 +5,7 @@ import re
 import subprocess
 import sys
 
-COMANIP = [sys.executable, "-m", "orchestrator.cli"]
+COMANIP = [sys.executable, "-m", "comanip"]
 
 
 def comanip(*args):

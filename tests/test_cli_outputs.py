@@ -4,10 +4,9 @@ import errno
 import json
 
 import pytest
-
-from orchestrator.cli.errors import UserError
-from orchestrator.cli.outputs import KNOWN_NAMES, OutputFolder, WriteFailed, partial_name
-from orchestrator.files import write_atomic
+from comanip.orchestrator.cli.errors import UserError
+from comanip.orchestrator.cli.outputs import KNOWN_NAMES, OutputFolder, WriteFailed, partial_name
+from comanip.orchestrator.files import write_atomic
 
 
 def test_partial_name():

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from orchestrator.cosim.results import Result
+from comanip.orchestrator.cosim.results import Result
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -42,7 +41,7 @@ def _digits(x):
 @pytest.fixture(scope="module")
 def run(fmus, tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", "--no-plots", "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "comanip", "run", "--no-plots", "--out", str(out)],
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())

@@ -13,11 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.orchestrator.cosim.results import Result
 from fmpy.util import read_csv
 
-from orchestrator.cosim.results import Result
-
-COMANIP = [sys.executable, "-m", "orchestrator.cli"]
+COMANIP = [sys.executable, "-m", "comanip"]
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -226,7 +225,7 @@ def test_bad_set_is_one_line_error(fmus, tmp_path, assignment, words):
 
 
 def test_ssv_parameter_set_applies(fmus, tmp_path):
-    from orchestrator.system.ssv import write_ssv
+    from comanip.orchestrator.system.ssv import write_ssv
 
     ssv = write_ssv(tmp_path / "phi1.ssv", {"Controller.Phi": 1.0})
     out = comanip("run", "--stop-time", "0.3", "--mode", "es", "--no-plots", "--ssv", str(ssv), "--out",
@@ -313,7 +312,7 @@ def test_the_folder_shows_one_run_only(fmus, tmp_path):
 
 
 def test_a_foreign_system_gets_its_csv_and_says_what_does_not_apply(fmus, tmp_path):
-    from orchestrator.system.ssd import Component, Connection, System, write_ssd
+    from comanip.orchestrator.system.ssd import Component, Connection, System, write_ssd
 
     rel = os.path.relpath(fmus["ComanipPlant"].parent, tmp_path)
     system = System(name="foreign", stop_time=0.05, step_size=1e-4)
@@ -339,10 +338,10 @@ def test_a_foreign_system_gets_its_csv_and_says_what_does_not_apply(fmus, tmp_pa
 
 
 def test_string_parameters_pass_through_set_and_ssv(tmp_path):
-    from orchestrator import SSP_DIR
-    from orchestrator.cli.run import parse_assignment
-    from orchestrator.system.ssd import read_ssd
-    from orchestrator.system.ssv import read_ssv, write_ssv
+    from comanip.orchestrator import SSP_DIR
+    from comanip.orchestrator.cli.run import parse_assignment
+    from comanip.orchestrator.system.ssd import read_ssd
+    from comanip.orchestrator.system.ssv import read_ssv, write_ssv
 
     system = read_ssd(SSP_DIR / "comanip-hil.ssd")
     assert system.components["Controller"].connectors["host"].type == "String"
@@ -363,7 +362,7 @@ def test_real_time_run_is_paced(fmus, tmp_path):
 def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):
     import io
 
-    from orchestrator.cli.run import Progress
+    from comanip.orchestrator.cli.run import Progress
 
     class Terminal(io.StringIO):
         def isatty(self):

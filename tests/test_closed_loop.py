@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from orchestrator.cosim.closed_loop import simulate_closed_loop
+from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ Checks against DCP's XSD need the schema from the DCPLib snapshot: they are in t
 import dataclasses
 
 import pytest
+from comanip.hil_link.dcp import dcpx
+from comanip.hil_link.dcp.constants import DataType
 
-from hil_link.dcp import dcpx
-from hil_link.dcp.constants import DataType
 from tests.dcp_support import dummy_description
 
 # a description in the style of DCPLib's structural-parameter example, written for this test

@@ -21,12 +21,12 @@ import subprocess
 import time
 
 import pytest
+from comanip.hil_link.dcp import dcpx
+from comanip.hil_link.dcp.constants import OpMode, State
+from comanip.hil_link.dcp.master import Master
+from comanip.hil_link.dcp.slave import Slave
+from comanip.orchestrator.hil.dcpx_schema import validate_xsd
 
-from hil_link.dcp import dcpx
-from hil_link.dcp.constants import OpMode, State
-from hil_link.dcp.master import Master
-from hil_link.dcp.slave import Slave
-from orchestrator.hil.dcpx_schema import validate_xsd
 from tests import dcp_support as S
 
 
@@ -214,8 +214,8 @@ def test_a_master_on_dcplibs_api_drives_comanip_target_dcp_and_gets_the_in_proce
         dcplib, dcp_cache, xsd, tmp_path):
     """1,000 NRT steps of the paper scenario's samples; every output bit for bit the in-process controller's."""
     import numpy as np
+    from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
 
-    from orchestrator.cosim.closed_loop import simulate_closed_loop
     from tests.target_process import TargetProcess
 
     exe = S.build_test_master(dcplib, dcp_cache, "dcp_controller_master")

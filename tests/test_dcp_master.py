@@ -8,11 +8,11 @@ import math
 import time
 
 import pytest
+from comanip.hil_link.dcp import dcpx
+from comanip.hil_link.dcp.constants import OpMode, State
+from comanip.hil_link.dcp.master import DcpError, DcpTimeout, Master
+from comanip.hil_link.dcp.slave import Slave
 
-from hil_link.dcp import dcpx
-from hil_link.dcp.constants import OpMode, State
-from hil_link.dcp.master import DcpError, DcpTimeout, Master
-from hil_link.dcp.slave import Slave
 from tests.dcp_support import dummy_description, dummy_step, free_udp_port
 
 

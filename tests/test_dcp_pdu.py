@@ -4,10 +4,9 @@ import math
 import struct
 
 import pytest
-
-from hil_link.dcp import pdu as P
-from hil_link.dcp.constants import MAX_PDU, DataType, Error, PduType, State
-from hil_link.dcp.values import PayloadCodec, cast_allowed, check_value
+from comanip.hil_link.dcp import pdu as P
+from comanip.hil_link.dcp.constants import MAX_PDU, DataType, Error, PduType, State
+from comanip.hil_link.dcp.values import PayloadCodec, cast_allowed, check_value
 
 # the sizes DCPLib's PDU classes check (SIZE_HANDLING / isSizeCorrect), "+" = at least
 DCPLIB_SIZES = {

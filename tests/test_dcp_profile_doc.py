@@ -5,9 +5,8 @@ import struct
 from pathlib import Path
 
 import pytest
-
-from hil_link.dcp import pdu as P
-from hil_link.dcp.constants import PduType, State
+from comanip.hil_link.dcp import pdu as P
+from comanip.hil_link.dcp.constants import PduType, State
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "dcp-profile.md"
 SIZES = {"u8": "B", "u16": "H", "u32": "I", "u64": "Q", "i64": "q", "u8[16]": "16s"}
@@ -88,8 +87,8 @@ def test_the_dat_vector_is_dcplibs_sin_10():
 
 
 def _controller_description():
-    from controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
-    from hil_link import comanip_dcp as cd
+    from comanip.controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+    from comanip.hil_link import comanip_dcp as cd
 
     return cd.controller_description(CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, 1e-4)
 
@@ -111,8 +110,8 @@ def test_the_controller_slaves_variable_table_is_its_description():
 def test_the_controller_slaves_test_vectors():
     import math
 
-    from controller import EstimateScaleController
-    from controller.parameters import controller_params
+    from comanip.controller import EstimateScaleController
+    from comanip.controller.parameters import controller_params
 
     rows = re.findall(r"^\| (\w+) \| ([^|]+) \| `([0-9a-f ]+)` \|$", _section(12), re.M)
     assert [r[0] for r in rows] == ["CFG_parameter"] * 2 + ["DAT_input_output"] * 4

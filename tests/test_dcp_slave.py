@@ -9,11 +9,11 @@ import socket
 import struct
 
 import pytest
+from comanip.hil_link.dcp import pdu as P
+from comanip.hil_link.dcp.constants import Error, OpMode, PduType, Scope, State, TransportProtocol
+from comanip.hil_link.dcp.slave import Slave
+from comanip.hil_link.dcp.statemachine import SLAVE_DROP_REASONS, SlaveCore
 
-from hil_link.dcp import pdu as P
-from hil_link.dcp.constants import Error, OpMode, PduType, Scope, State, TransportProtocol
-from hil_link.dcp.slave import Slave
-from hil_link.dcp.statemachine import SLAVE_DROP_REASONS, SlaveCore
 from tests.dcp_support import dummy_description, dummy_step, example_like_description, probe_cases
 
 MASTER = ("127.0.0.1", 40001)
@@ -243,8 +243,8 @@ def test_initialization_outputs():
 
 
 def test_structural_parameter_resizes_its_variables():
-    from hil_link.dcp import dcpx
-    from hil_link.dcp.constants import DataType
+    from comanip.hil_link.dcp import dcpx
+    from comanip.hil_link.dcp.constants import DataType
 
     desc = example_like_description(port=5000)
     desc.non_real_time = dcpx.NonRealTime()

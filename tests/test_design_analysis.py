@@ -5,8 +5,7 @@ import math
 import cvxpy as cp
 import numpy as np
 import pytest
-
-from controller.design import (
+from comanip.controller.design import (
     SolverFailed,
     analyze,
     cycle_check,
@@ -16,7 +15,7 @@ from controller.design import (
     step_error,
     vertex_matrices,
 )
-from plant.validation import ParameterError
+from comanip.plant.validation import ParameterError
 
 PAPER_GAINS = [1e5, -5.0]  # K_0, K_1 (Section V)
 M_MIN, M_MAX = 10.0, 50.0

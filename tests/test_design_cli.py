@@ -7,9 +7,8 @@ import sys
 
 import cvxpy as cp
 import pytest
-
-from orchestrator.cli import main
-from orchestrator.system.ssv import read_ssv
+from comanip.orchestrator.cli import main
+from comanip.orchestrator.system.ssv import read_ssv
 
 
 def run(capsys, *argv):
@@ -49,7 +48,7 @@ def test_analyze_paper_json(capsys):
 
 def test_analyze_json_through_the_console_script(tmp_path):
     exe = shutil.which("comanip")
-    cmd = [exe] if exe else [sys.executable, "-m", "orchestrator.cli"]
+    cmd = [exe] if exe else [sys.executable, "-m", "comanip"]
     proc = subprocess.run(
         cmd + ["design", "analyze", "--gains", "1e5,-5", "--mass", "10", "50", "--json"],
         capture_output=True, text=True, timeout=120, cwd=tmp_path,

@@ -2,21 +2,20 @@
 
 import numpy as np
 import pytest
-from helpers import ConstantForceHuman
-
-from controller.controller import ControllerFault
-from controller.design import (
+from comanip.controller.controller import ControllerFault
+from comanip.controller.design import (
     cartesian_arm_inertia,
     loop_matrix,
     plot_spectral_radius,
     sample_analysis,
     spectral_radius,
 )
-from controller.estimator import IntegratorChainEstimator
-from orchestrator.cosim.closed_loop import simulate_closed_loop
-from plant.integrator import ArmPlant, PlantDiverged
-from plant.mass_laws import ConstantMass
-from plant.validation import SingularJacobianError
+from comanip.controller.estimator import IntegratorChainEstimator
+from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
+from comanip.plant.integrator import ArmPlant, PlantDiverged
+from comanip.plant.mass_laws import ConstantMass
+from comanip.plant.validation import SingularJacobianError
+from helpers import ConstantForceHuman
 
 PAPER_GAINS = [1e5, -5.0]
 M_MIN, M_MAX = 10.0, 50.0

@@ -3,13 +3,12 @@
 import cvxpy as cp
 import numpy as np
 import pytest
+from comanip.controller.design import DesignInfeasible, SolverFailed, cartesian_arm_inertia, sample_analysis, synthesize
+from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
+from comanip.plant.integrator import ArmPlant
+from comanip.plant.mass_laws import ConstantMass
+from comanip.plant.validation import ParameterError
 from helpers import ConstantForceHuman
-
-from controller.design import DesignInfeasible, SolverFailed, cartesian_arm_inertia, sample_analysis, synthesize
-from orchestrator.cosim.closed_loop import simulate_closed_loop
-from plant.integrator import ArmPlant
-from plant.mass_laws import ConstantMass
-from plant.validation import ParameterError
 
 M_MIN, M_MAX = 10.0, 50.0
 H = 1e-4

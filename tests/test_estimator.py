@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from comanip.controller.estimator import IntegratorChainEstimator, psi
+from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
+from comanip.plant.integrator import ArmPlant
+from comanip.plant.mass_laws import ConstantMass, ExponentialMass, PiecewiseLinearMass
 
-from controller.estimator import IntegratorChainEstimator, psi
-from orchestrator.cosim.closed_loop import simulate_closed_loop
-from plant.integrator import ArmPlant
-from plant.mass_laws import ConstantMass, ExponentialMass, PiecewiseLinearMass
 from tests.helpers import ConstantForceHuman
 
 H = 1e-4

@@ -71,7 +71,7 @@ def test_no_access_to_freed_memory_at_exit(fmus, tmp_path):
         unavailable("valgrind is not installed (Debian: apt-get install valgrind)")
     log = tmp_path / "valgrind.log"
     cmd = [valgrind, "--error-limit=no", "--num-callers=20", f"--log-file={log}", sys.executable, "-m",
-           "orchestrator.cli", "run", "--stop-time", "0.01", "--mode", "es", "--no-plots",
+           "comanip", "run", "--stop-time", "0.01", "--mode", "es", "--no-plots",
            "--set", "Controller.T0=0.02", "--out", str(tmp_path / "out")]
     run = subprocess.run(cmd, cwd=REPO, env=dict(os.environ, PYTHONMALLOC="malloc"), capture_output=True,
                          text=True, timeout=600)

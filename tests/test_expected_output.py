@@ -12,12 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
+from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions
+from comanip.orchestrator.system.ssd import read_ssd
 from fmpy.util import read_csv
-
-from orchestrator import SSP_DIR
-from orchestrator.cosim.closed_loop import simulate_closed_loop
-from orchestrator.cosim.master import CoSimulation, MasterOptions
-from orchestrator.system.ssd import read_ssd
 
 DATA = Path(__file__).parent / "data"
 INDEX = json.loads((DATA / "expected.json").read_text())

@@ -6,10 +6,10 @@ import sys
 
 import numpy as np
 import pytest
+from comanip.orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
 from tests.fmu_driver import Driven
 
 NAMES = ("ComanipPlant", "ComanipHuman", "ComanipController")

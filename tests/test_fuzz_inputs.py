@@ -24,16 +24,15 @@ from datetime import timedelta
 from pathlib import Path
 
 import pytest
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cli.errors import UserError
+from comanip.orchestrator.cli.run import parse_assignment
+from comanip.orchestrator.system.archive import open_ssp
+from comanip.orchestrator.system.parameters import ParameterTypeError, check_types
+from comanip.orchestrator.system.ssd import SSD_NS, SSPError, System, read_ssd
+from comanip.orchestrator.system.ssv import SSC_NS, SSV_NS, SSVError, read_ssv
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
-
-from orchestrator import SSP_DIR
-from orchestrator.cli.errors import UserError
-from orchestrator.cli.run import parse_assignment
-from orchestrator.system.archive import open_ssp
-from orchestrator.system.parameters import ParameterTypeError, check_types
-from orchestrator.system.ssd import SSD_NS, SSPError, System, read_ssd
-from orchestrator.system.ssv import SSC_NS, SSV_NS, SSVError, read_ssv
 
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 COMANIP_NS = "https://comanip.invalid/ssp/master"

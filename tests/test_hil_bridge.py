@@ -14,16 +14,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.hil_link import comanip_v1 as hp
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
+from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.hil.system import hil_parameters, write_hil_ssp
+from comanip.orchestrator.system.ssd import read_ssd
+from comanip.orchestrator.system.ssv import read_ssv
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from hil_link import comanip_v1 as hp
-from orchestrator import SSP_DIR
-from orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
-from orchestrator.cosim.results import Result
-from orchestrator.hil.system import hil_parameters, write_hil_ssp
-from orchestrator.system.ssd import read_ssd
-from orchestrator.system.ssv import read_ssv
 from tests.target_process import HIL_REFERENCE_STOP, TargetProcess, comanip_run, kill_target_mid_run
 
 STOP = HIL_REFERENCE_STOP  # s of the paper scenario (the hil_reference fixture's)
@@ -71,8 +71,8 @@ def test_bridge_has_the_controller_interface(fmus):
     assert md.coSimulation.canHandleVariableCommunicationStepSize is False
 
 
-def _carried(fmu, private="resources/comanip_private/"):
-    """The Python files an FMU carries under its comanip_private/, relative to it."""
+def _carried(fmu, private="resources/comanip_private/comanip/"):
+    """The Python files an FMU carries under its comanip_private/comanip/ (its copy of comanip), relative to it."""
     with zipfile.ZipFile(fmu) as z:
         return {n.removeprefix(private) for n in z.namelist() if n.startswith(private) and n.endswith(".py")}
 
@@ -80,14 +80,15 @@ def _carried(fmu, private="resources/comanip_private/"):
 def test_only_the_bridge_carries_the_wire_protocol(fmus):
     for name, path in fmus.items():
         assert any(f.startswith("hil_link/") for f in _carried(path)) == (name == "ComanipBridge"), name
-    assert {f for f in _carried(fmus["ComanipBridge"]) if not f.startswith("hil_link/")} == {"controller/interface.py"}
+    assert {f for f in _carried(fmus["ComanipBridge"]) if not f.startswith("hil_link/")} == {"__init__.py",
+                                                                                          "controller/interface.py"}
 
 
 def test_hil_ssp_is_generated_and_swaps_only_the_controller(fmus, tmp_path):
     written = write_hil_ssp(tmp_path, fmus)
     for path in written:
         assert path.read_text() == (SSP_DIR / path.name).read_text(), f"ssp/{path.name} is stale: " \
-                                                                       "python -m orchestrator.hil.system"
+                                                                       "python -m comanip.orchestrator.hil.system"
     assert read_ssv(SSP_DIR / "hil.ssv") == {k: v for k, v in read_ssv(SSP_DIR / "paper.ssv").items()
                                              if k.split(".")[0] in ("Plant", "Human")} == hil_parameters()
     hil, base = read_ssd(SSP_DIR / "comanip-hil.ssd"), read_ssd(SSP_DIR / "comanip.ssd")

@@ -17,18 +17,18 @@ import time
 
 import numpy as np
 import pytest
+from comanip.controller import EstimateScaleController
+from comanip.controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+from comanip.controller.parameters import controller_params
+from comanip.hil_link import comanip_dcp as cd
+from comanip.hil_link import comanip_v1 as hp
+from comanip.hil_link.dcp import dcpx
+from comanip.hil_link.dcp.constants import DataType, OpMode
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions
+from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.system.ssd import read_ssd
 
-from controller import EstimateScaleController
-from controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
-from controller.parameters import controller_params
-from hil_link import comanip_dcp as cd
-from hil_link import comanip_v1 as hp
-from hil_link.dcp import dcpx
-from hil_link.dcp.constants import DataType, OpMode
-from orchestrator import SSP_DIR
-from orchestrator.cosim.master import CoSimulation, MasterOptions
-from orchestrator.cosim.results import Result
-from orchestrator.system.ssd import read_ssd
 from tests.target_process import HIL_REFERENCE_STOP, TargetProcess, comanip_run, kill_target_mid_run
 
 STOP = HIL_REFERENCE_STOP  # s of the paper scenario (the hil_reference fixture's)
@@ -90,11 +90,11 @@ def test_target_writes_the_dcpx_the_bridge_uses(tmp_path, fmus):
 
 
 def test_write_dcpx_into_a_missing_folder_is_one_line(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "orchestrator.cli", "target", "--dcp", "--port", "0", "--write-dcpx",
+    r = subprocess.run([sys.executable, "-m", "comanip", "target", "--dcp", "--port", "0", "--write-dcpx",
                         str(tmp_path / "no" / "c.dcpx")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
     assert f"--write-dcpx {tmp_path / 'no' / 'c.dcpx'}: cannot write: No such file or directory" in r.stderr
-    r = subprocess.run([sys.executable, "-m", "orchestrator.cli", "target", "--write-dcpx", "x.dcpx"],
+    r = subprocess.run([sys.executable, "-m", "comanip", "target", "--write-dcpx", "x.dcpx"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--write-dcpx: only with --dcp" in r.stderr
 
@@ -283,9 +283,9 @@ def test_bad_dcp_parameters_are_one_line_errors(fmus, tmp_path, assignment, word
 ])
 def test_the_bridge_refuses_bad_dcp_parameters_itself(fmus, name, value, words):
     """A host that does not check the declared ranges (fmpy FMU2Slave): fmi2Error with the bridge's message."""
+    from comanip.orchestrator.cosim import master
     from fmpy.fmi1 import FMICallException
 
-    from orchestrator.cosim import master
     from tests.fmu_driver import Driven
 
     params = {"protocol": 2, name: value} if name != "protocol" else {name: value}
@@ -315,7 +315,7 @@ def test_no_slave_fails_at_initialisation_naming_it(fmus):
     system = read_ssd(SSP_DIR / "comanip-hil.ssd")
     options = MasterOptions(stop_time=0.01, parameters={"Controller.port": port, "Controller.timeout_s": 0.2,
                                                         "Controller.protocol": 2})
-    from orchestrator.cosim.master import SimulationError
+    from comanip.orchestrator.cosim.master import SimulationError
 
     with pytest.raises(SimulationError, match=rf"Controller: fmi2ExitInitializationMode failed: Controller: DCP NRT "
                                               rf"start, timeout_s = 0\.2 s: no response to STC_register \(seq 0\) "
@@ -331,7 +331,7 @@ def test_ctrl_c_while_the_bridge_waits_at_start_is_one_clean_line(fmus, tmp_path
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:  # a target that never answers
         silent.bind(("127.0.0.1", 0))
         port = silent.getsockname()[1]
-        run = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", "--hil", "--mode", "es",
+        run = subprocess.Popen([sys.executable, "-m", "comanip", "run", "--hil", "--mode", "es",
                                 "--stop-time", "0.01", "--no-plots", "--out", str(tmp_path), "--set",
                                 f"Controller.port={port}", "--set", "Controller.timeout_s=30", "--set",
                                 f"Controller.protocol={protocol}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -366,7 +366,7 @@ def test_the_bridge_keeps_its_hil_link_out_of_the_hosts_modules(fmus, tmp_path):
     script = textwrap.dedent(f"""
         import sys
         sys.path.insert(0, {str(tmp_path / 'host')!r})
-        import hil_link
+        from comanip import hil_link
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
         d = extract({str(fmus['ComanipBridge'])!r})
@@ -400,8 +400,8 @@ def test_hil_link_imports_nothing_lazily():
 
 def test_a_target_with_another_step_is_driven_through_the_dcpx_it_wrote(fmus, tmp_path):
     """--ssv Controller.h = 2e-4: the dcpx says 1/5000 s; the bridge given that file equals the controller FMU."""
-    from orchestrator.cosim.master import SimulationError
-    from orchestrator.system.ssv import write_ssv
+    from comanip.orchestrator.cosim.master import SimulationError
+    from comanip.orchestrator.system.ssv import write_ssv
 
     ssv = write_ssv(tmp_path / "h.ssv", {"Controller.h": 2e-4})
     path = tmp_path / "h.dcpx"

@@ -13,10 +13,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from comanip.controller.parameters import make_controller
+from comanip.hil_link import comanip_v1 as hp
+from comanip.orchestrator.hil.target import TargetServer
 
-from controller.parameters import make_controller
-from hil_link import comanip_v1 as hp
-from orchestrator.hil.target import TargetServer
 from tests.target_process import TargetProcess
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "hil-protocol.md"
@@ -300,7 +300,7 @@ def test_link_retransmits_the_identical_datagram_to_a_silent_target():
 
 
 def _target_cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", "target", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "comanip", "target", *args], capture_output=True,
                           text=True, timeout=60)
 
 
@@ -317,7 +317,7 @@ def test_target_user_errors_are_one_line(tmp_path):
     assert out.returncode == 2 and out.stderr.startswith("comanip target: error: --ssv ")
     assert "Traceback" not in out.stderr
     bad = tmp_path / "bad.ssv"
-    from orchestrator.system.ssv import write_ssv
+    from comanip.orchestrator.system.ssv import write_ssv
 
     write_ssv(bad, {"Controller.T0": 0.02})
     out = _target_cli("--ssv", str(bad))
@@ -328,7 +328,7 @@ def test_target_user_errors_are_one_line(tmp_path):
 
 
 def test_target_serves_the_parameters_of_an_ssv(tmp_path):
-    from orchestrator.system.ssv import write_ssv
+    from comanip.orchestrator.system.ssv import write_ssv
 
     ssv = write_ssv(tmp_path / "phi1.ssv", {"Controller.Phi": 1.0, "Plant.m_final": 20.0})
     target = TargetProcess("--ssv", str(ssv))

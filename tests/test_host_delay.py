@@ -13,15 +13,14 @@ import sys
 
 import numpy as np
 import pytest
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
+from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
+from comanip.orchestrator.cosim.metrics import per_cycle_amplification
+from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.system.ssd import read_ssd
 
-from orchestrator import SSP_DIR
-from orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
-from orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
-from orchestrator.cosim.metrics import per_cycle_amplification
-from orchestrator.cosim.results import Result
-from orchestrator.system.ssd import read_ssd
-
-COMANIP = [sys.executable, "-m", "orchestrator.cli"]
+COMANIP = [sys.executable, "-m", "comanip"]
 CONSTANT = {"Plant.m_delta": 0.0}
 
 

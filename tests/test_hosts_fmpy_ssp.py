@@ -13,12 +13,12 @@ it is not used here.)
 import zipfile
 
 import pytest
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.system.ssd import read_ssd
+from comanip.orchestrator.system.ssv import read_ssv
 from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd as fmpy_read_ssd
 
-from orchestrator import SSP_DIR
-from orchestrator.system.ssd import read_ssd
-from orchestrator.system.ssv import read_ssv
 from tests.native.hosts_common import make_archive
 
 KIND_OF_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter"}

@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cosim.metrics import per_cycle_amplification
+from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.system.ssv import read_ssv
 from fmpy import read_model_description
 
-from orchestrator import SSP_DIR
-from orchestrator.cosim.metrics import per_cycle_amplification
-from orchestrator.cosim.results import Result
-from orchestrator.system.ssv import read_ssv
 from tests.native.hostrun import run_host
 from tests.native.hosts_common import (
     STEPS,

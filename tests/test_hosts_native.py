@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
+from comanip.orchestrator.cosim.metrics import mode_metrics, per_cycle_amplification
+from comanip.orchestrator.cosim.results import Result
 from fmpy import read_model_description
 
-from orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
-from orchestrator.cosim.metrics import mode_metrics, per_cycle_amplification
-from orchestrator.cosim.results import Result
 from tests.fmu_driver import Driven
 from tests.native.hostrun import clean_env, run_host
 from tests.native.hosts_common import STEPS, H, jacobi_reference, make_archive

@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
+from comanip.plant.human import HumanOperator, HumanParams, minimum_jerk
 from scipy import signal
-
-from plant.human import HumanOperator, HumanParams, minimum_jerk
 
 
 def test_lead_lag_matches_scipy_zoh_discretisation():

@@ -7,6 +7,8 @@ inside functions), must be of the standard library or of what the folder may
 use: ``plant/`` nothing else; ``controller/`` outside ``design/`` also
 ``plant``; ``hil_link/`` nothing else; ``fmus/`` pythonfmu (each FMU carries it).
 And the control law never imports its design tools (numpy, scipy, cvxpy).
+Every import is resolved to its absolute name under ``comanip`` (the folders are
+its sub-packages, pyproject.toml), relative ones included.
 """
 
 import ast
@@ -18,9 +20,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 ALLOWED = {  # folder -> the packages besides the standard library its modules may import
-    "plant": {"plant"},
-    "controller": {"plant", "controller"},
-    "hil_link": {"hil_link"},
+    "plant": {"comanip.plant"},
+    "controller": {"comanip.plant", "comanip.controller"},
+    "hil_link": {"comanip.hil_link"},
     "fmus": {"pythonfmu"},
 }
 
@@ -32,18 +34,28 @@ def _modules(folder):
         yield path
 
 
+def _package_of(path):
+    """The dotted package a module of the tree belongs to: plant/arm.py -> 'comanip.plant'."""
+    parts = path.relative_to(ROOT).parent.parts
+    return ".".join(("comanip", *parts))
+
+
 def _imports(path):
-    """(line, imported name) of every import in the module; a relative import as '.name'."""
+    """(line, absolute imported name) of every import in the module; relative ones resolved under comanip."""
+    package = _package_of(path)
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             for alias in node.names:
                 yield node.lineno, alias.name
         elif isinstance(node, ast.ImportFrom):
-            base = "." * node.level + (node.module or "")
-            yield node.lineno, base
-            if node.level:  # 'from . import design' names a module too
-                sep = "" if base.endswith(".") else "."
-                yield from ((node.lineno, f"{base}{sep}{a.name}") for a in node.names)
+            if node.level:
+                up = package.split(".")
+                assert node.level <= len(up), f"{path}:{node.lineno} imports above comanip"
+                base = ".".join(up[: len(up) - node.level + 1] + ([node.module] if node.module else []))
+                yield node.lineno, base
+                yield from ((node.lineno, f"{base}.{a.name}") for a in node.names)  # 'from . import x' names x
+            else:
+                yield node.lineno, node.module
 
 
 @pytest.mark.parametrize("folder", sorted(ALLOWED))
@@ -53,30 +65,32 @@ def test_fmu_side_code_imports_only_the_standard_library(folder):
     bad = []
     for path in modules:
         for line, name in _imports(path):
-            if name.startswith("."):
-                continue  # inside its own package (design: see below)
             top = name.split(".")[0]
-            if top not in sys.stdlib_module_names and top not in ALLOWED[folder]:
-                bad.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
+            if top in sys.stdlib_module_names or any(name == a or name.startswith(a + ".") for a in ALLOWED[folder]):
+                continue
+            bad.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
     assert not bad, "\n".join(bad)
 
 
 def test_the_control_law_never_imports_its_design_tools():
     for path in _modules("controller"):
         for line, name in _imports(path):
-            assert "design" not in name.split("."), f"{path.relative_to(ROOT)}:{line} imports {name}"
+            assert not name.startswith("comanip.controller.design"), f"{path.relative_to(ROOT)}:{line} imports {name}"
+
+
+def test_relative_imports_resolve_as_the_package_sees_them():
+    """The resolver this test relies on: controller/controller.py's '..plant.arm' is comanip.plant.arm."""
+    names = {n for _, n in _imports(ROOT / "controller" / "controller.py")}
+    assert "comanip.plant.arm" in names and "comanip.controller.estimator" in names
 
 
 ORCHESTRATOR_LEVELS = ("cli", "sweep", "hil", "cosim", "system")  # each may import those after it, never those before
 
 
 def _orchestrator_package(name):
-    """The orchestrator sub-package an import inside one names ('..cosim.master', 'orchestrator.cosim'), or None."""
-    if name.startswith("orchestrator."):
-        return name.split(".")[1]
-    if name.startswith("..") and not name.startswith("..."):
-        return name[2:].split(".")[0] or None
-    return None
+    """The orchestrator sub-package an absolute import names ('comanip.orchestrator.cosim.x': 'cosim'), or None."""
+    parts = name.split(".")
+    return parts[2] if parts[:2] == ["comanip", "orchestrator"] and len(parts) > 2 else None
 
 
 @pytest.mark.parametrize("package", ORCHESTRATOR_LEVELS[1:])

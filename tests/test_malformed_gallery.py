@@ -4,7 +4,7 @@ CLI cases (``tests/gallery/archive_cases.py``: archives, ``ssp validate|unpack|r
 ``tests/gallery/cli_cases.py``: ``comanip run``, when present) go through ``comanip``'s entry point, in this
 process or, where a case needs it (a resource limit), in a child process.  For each: the exit status (2 for a
 user error), exactly one line on stderr naming the file or parameter, no traceback, nothing written anywhere
-but the command's output (the case's folder, the repository's ``build/fmus`` and ``results/`` are compared
+but the command's output (the case's folder, the FMU cache folder and the repository's ``results/`` are compared
 before and after), no temporary file or folder left (a private TMPDIR, and no ``*.tmp-*``), and no
 complete-looking result (the outputs the command would write do not exist).
 
@@ -28,11 +28,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from comanip.orchestrator.fmu_build import DEFAULT_FMU_DIR
 
-from orchestrator import REPO_ROOT
-from orchestrator.fmu_build import DEFAULT_FMU_DIR
 from tests.gallery import archive_cases
 from tests.gallery.archive_cases import Bench, Case
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
 # the run-cli cases (tests/gallery/cli_cases.py) are merged separately: until then there are none
 CLI_CASES_MODULE = "tests.gallery.cli_cases"
@@ -55,7 +56,7 @@ OWN_RUNNER_CASES = list(cli_cases.CASES) if cli_cases is not None and hasattr(cl
 @pytest.fixture(scope="session")
 def packed(fmus, tmp_path_factory):
     """The pristine archive every case starts from (``comanip ssp pack``'s), read only."""
-    from orchestrator.system.archive import pack
+    from comanip.orchestrator.system.archive import pack
 
     return pack(tmp_path_factory.mktemp("gallery") / "comanip.ssp")
 
@@ -75,12 +76,12 @@ def _tree(folder, skip=()):
 
 
 def _repository_outputs():
-    return {name: _tree(REPO_ROOT / name) for name in (DEFAULT_FMU_DIR.relative_to(REPO_ROOT).as_posix(), "results")
-            if (REPO_ROOT / name).exists()}
+    folders = {"fmus": DEFAULT_FMU_DIR, "results": REPO_ROOT / "results"}
+    return {name: _tree(folder) for name, folder in folders.items() if folder.exists()}
 
 
 def _in_process(argv):
-    from orchestrator.cli import main
+    from comanip.orchestrator.cli import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -102,7 +103,7 @@ def _in_child(argv, work, tmpdir, rlimit_fsize):
 
     env = dict(os.environ, TMPDIR=str(tmpdir), PYTHONPATH=os.pathsep.join(
         p for p in (str(REPO_ROOT), os.environ.get("PYTHONPATH")) if p))
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", *argv], cwd=work, env=env, capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "comanip", *argv], cwd=work, env=env, capture_output=True,
                           text=True, timeout=300, preexec_fn=limits)
     return proc.returncode, proc.stdout, proc.stderr
 
@@ -145,7 +146,7 @@ def test_cli_case(case, packed, tmp_path, monkeypatch):
     assert list(tmpdir.iterdir()) == [], f"temporary files left: {list(tmpdir.iterdir())}\n{text}"
     after = _tree(tmp_path, skip=["tmp"])
     assert after == before, f"written outside the output: {sorted(set(after.items()) ^ set(before.items()))}\n{text}"
-    assert _repository_outputs() == repo_before, f"the repository's build/fmus or results changed\n{text}"
+    assert _repository_outputs() == repo_before, f"the FMU cache or the repository's results changed\n{text}"
     assert not Path("/tmp/comanip-gallery-evil.txt").exists()
 
 
@@ -284,10 +285,9 @@ class _Host:
     """One FMU instance driven with fmpy's FMU2Slave calls, variables by name, its log kept."""
 
     def __init__(self, fmu_path, unzipdir, name):
+        from comanip.orchestrator.cosim.master import fmi2_callbacks
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
-
-        from orchestrator.cosim.master import fmi2_callbacks
 
         md = read_model_description(str(fmu_path))
         self.vars = {v.name: v for v in md.modelVariables}
@@ -361,7 +361,7 @@ def test_a_stray_start_from_another_socket_ends_the_session(hil_target):
     is refused with UNKNOWN_SESSION (a LinkError naming the target and the step), it never gets a wrong answer."""
     import socket
 
-    from hil_link import comanip_v1 as hp
+    from comanip.hil_link import comanip_v1 as hp
 
     t = hil_target()
     link = hp.Link(t.host, t.port, timeout_s=2.0, mode=1)

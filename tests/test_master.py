@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
-
-from orchestrator import SSP_DIR
-from orchestrator.cosim.closed_loop import simulate_closed_loop
-from orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
-from orchestrator.cosim.metrics import mode_metrics
-from orchestrator.system.ssd import read_ssd
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
+from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
+from comanip.orchestrator.cosim.metrics import mode_metrics
+from comanip.orchestrator.system.ssd import read_ssd
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +49,7 @@ def test_integer_time_grid_and_output_interval(system):
 
 
 def test_one_set_and_one_get_per_fmu_per_step(system, monkeypatch):
-    import orchestrator.cosim.master as master
+    import comanip.orchestrator.cosim.master as master
 
     calls, labels = {}, {}
     original = master._raw

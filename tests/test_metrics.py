@@ -5,9 +5,8 @@ import json
 
 import numpy as np
 import pytest
-
-from orchestrator.cosim.metrics import amplification_summary, json_text, mode_metrics
-from orchestrator.cosim.results import Result
+from comanip.orchestrator.cosim.metrics import amplification_summary, json_text, mode_metrics
+from comanip.orchestrator.cosim.results import Result
 
 H, T, T0 = 1e-4, 0.01, 0.005
 N_T = 100  # rows per cycle

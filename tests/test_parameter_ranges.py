@@ -8,10 +8,8 @@ modelDescription carries exactly the table's bound.
 import math
 
 import pytest
-from fmpy import read_model_description
-
-from controller.parameters import CONTROLLER_PARAMETERS, CONTROLLER_RANGES, controller_params
-from plant.parameters import (
+from comanip.controller.parameters import CONTROLLER_PARAMETERS, CONTROLLER_RANGES, controller_params
+from comanip.plant.parameters import (
     HUMAN_PARAMETERS,
     HUMAN_RANGES,
     PLANT_PARAMETERS,
@@ -19,7 +17,8 @@ from plant.parameters import (
     make_human,
     make_plant,
 )
-from plant.validation import ParameterError
+from comanip.plant.validation import ParameterError
+from fmpy import read_model_description
 
 TABLES = [
     ("ComanipPlant", PLANT_PARAMETERS, PLANT_RANGES, make_plant),

@@ -12,14 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.orchestrator import SSP_DIR
+from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
+from comanip.orchestrator.system.archive import TEMP_PREFIX, open_ssp, pack, repack, unpack, validate
+from comanip.orchestrator.system.comanip import write_ssp_folder
+from comanip.orchestrator.system.ssd import SSPError, read_ssd, ssd_text
 
-from orchestrator import SSP_DIR
-from orchestrator.cosim.master import CoSimulation, MasterOptions, SimulationError
-from orchestrator.system.archive import TEMP_PREFIX, open_ssp, pack, repack, unpack, validate
-from orchestrator.system.comanip import write_ssp_folder
-from orchestrator.system.ssd import SSPError, read_ssd, ssd_text
-
-COMANIP = [sys.executable, "-m", "orchestrator.cli"]
+COMANIP = [sys.executable, "-m", "comanip"]
 
 
 def leftovers():
@@ -52,7 +51,7 @@ def test_committed_ssp_folder_is_what_the_generator_writes(fmus, tmp_path):
     write_ssp_folder(tmp_path, fmus)
     for path in sorted(tmp_path.iterdir()):
         assert path.read_text() == (SSP_DIR / path.name).read_text(), f"ssp/{path.name} is stale: " \
-            "run python -m orchestrator.system"
+            "run python -m comanip.orchestrator.system"
 
 
 def test_repository_ssd_is_valid(fmus):
@@ -100,7 +99,7 @@ def _system_variant(tmp_path, edit, name="variant.ssd"):
     """The repository SSD with ``edit(text) -> text`` applied, FMUs and SSVs beside it."""
     res = tmp_path / "resources"
     res.mkdir(exist_ok=True)
-    from orchestrator.fmu_build import fmu_paths
+    from comanip.orchestrator.fmu_build import fmu_paths
 
     for ident, path in fmu_paths().items():
         shutil.copy2(path, res / f"{ident}.fmu")
@@ -335,7 +334,7 @@ def test_malformed_gallery_run_is_a_clear_error(archive, tmp_path, case):
 
 
 def test_symlink_and_oversized_entries(archive, tmp_path, monkeypatch):
-    import orchestrator.system.archive as sa
+    import comanip.orchestrator.system.archive as sa
 
     link = zipfile.ZipInfo("resources/link")
     link.create_system = 3
@@ -358,7 +357,7 @@ def test_master_rejects_what_validate_reports(archive, tmp_path, case):
 
 
 def test_find_fmu_falls_back_to_build_fmus_for_the_repository_system_only(fmus, tmp_path):
-    from orchestrator.fmu_build import DEFAULT_FMU_DIR, find_fmu
+    from comanip.orchestrator.fmu_build import DEFAULT_FMU_DIR, find_fmu
 
     source = "resources/ComanipHuman.fmu"
     assert find_fmu(SSP_DIR, source, build=False) == DEFAULT_FMU_DIR / "ComanipHuman.fmu"
@@ -440,7 +439,7 @@ def test_a_value_of_another_type_names_parameter_and_file(fmus, tmp_path, elemen
 
 
 def test_check_types_allows_what_is_exact_and_refuses_the_rest():
-    from orchestrator.system.parameters import ParameterTypeError, check_types
+    from comanip.orchestrator.system.parameters import ParameterTypeError, check_types
 
     system = read_ssd(SSP_DIR / "comanip-hil.ssd")  # Real, Integer and String (Controller.host) connectors
     ok = {"Plant.l1": 0.7, "Plant.m1": 3, "Plant.substeps": 4.0, "Controller.port": 47101, "Controller.host": "h",
@@ -473,7 +472,7 @@ def test_validate_refuses_what_is_not_a_regular_file_before_reading(tmp_path):
 
 
 def test_xml_declarations_are_refused_in_any_encoding():
-    from orchestrator.system.xmlsafe import UnsafeXML, parse_xml_bytes
+    from comanip.orchestrator.system.xmlsafe import UnsafeXML, parse_xml_bytes
 
     doctype = '<?xml version="1.0" encoding="UTF-16"?><!DOCTYPE a [<!ENTITY x "boom">]><a b="&x;"/>'
     for data, words in [(doctype.encode("utf-16"), "DOCTYPE/ENTITY"),

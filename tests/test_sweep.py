@@ -10,10 +10,10 @@ import math
 from pathlib import Path
 
 import pytest
+from comanip.orchestrator.cli import main
+from comanip.orchestrator.sweep.spec import SpecError, parse_spec
+from comanip.orchestrator.sweep.table import Journal, flatten_row, read_journal, read_rows, write_table
 
-from orchestrator.cli import main
-from orchestrator.sweep.spec import SpecError, parse_spec
-from orchestrator.sweep.table import Journal, flatten_row, read_journal, read_rows, write_table
 from tests.optional import import_optional
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -178,7 +178,7 @@ def test_command_line_errors_exit_2_in_one_line(tmp_path, capsys):
 
 
 def test_the_worked_example_spec_reads_and_spans_49_points():
-    from orchestrator.sweep.spec import load_spec
+    from comanip.orchestrator.sweep.spec import load_spec
 
     spec = load_spec(ROOT / "docs" / "sweep-model-error.toml")
     assert spec.count() == 49 and [a.name for a in spec.axes] == ["Plant.m_final", "model_error"]
@@ -189,7 +189,7 @@ def test_the_worked_example_spec_reads_and_spans_49_points():
 
 
 def _task(params, point=0, stop_time=0.2, scheme="gauss-seidel"):
-    from plant.parameters import PLANT_PARAMETERS
+    from comanip.plant.parameters import PLANT_PARAMETERS
 
     full = {f"Plant.{k}": v[0] for k, v in PLANT_PARAMETERS.items()}
     full.update(params)
@@ -198,9 +198,9 @@ def _task(params, point=0, stop_time=0.2, scheme="gauss-seidel"):
 
 
 def test_a_point_row_carries_every_metric_the_metrics_module_gives():
-    from orchestrator.cosim.closed_loop import simulate_closed_loop
-    from orchestrator.cosim.metrics import mode_metrics
-    from orchestrator.sweep.worker import run_point
+    from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
+    from comanip.orchestrator.cosim.metrics import mode_metrics
+    from comanip.orchestrator.sweep.worker import run_point
 
     row = run_point(_task({}))
     assert row["status"] == "ok" and row["message"] == "" and row["t_end_s"] == pytest.approx(0.2)
@@ -217,7 +217,7 @@ def test_a_point_row_carries_every_metric_the_metrics_module_gives():
 
 
 def test_a_diverging_point_is_recorded_as_diverged_with_the_time_it_diverged():
-    from orchestrator.sweep.worker import run_point
+    from comanip.orchestrator.sweep.worker import run_point
 
     row = run_point(_task({"Plant.m_delta": 0.0, "Plant.m_final": 10.0, "Controller.delay_steps": 0},
                           scheme="jacobi"))
@@ -226,7 +226,7 @@ def test_a_diverging_point_is_recorded_as_diverged_with_the_time_it_diverged():
 
 
 def test_a_bad_parameter_is_a_failed_point_not_a_diverged_one():
-    from orchestrator.sweep.worker import run_point
+    from comanip.orchestrator.sweep.worker import run_point
 
     row = run_point(_task({"Controller.T0": 0.02}))
     assert row["status"] == "failed" and "T0 = 0.02" in row["message"]
@@ -309,7 +309,7 @@ def test_plot_draws_a_heat_map_with_the_stability_boundary(tmp_path, capsys):
 
 
 def test_plot_draws_curves_with_bands_for_one_axis_and_scatter_for_samples(tmp_path):
-    from orchestrator.sweep.plot import plot_table
+    from comanip.orchestrator.sweep.plot import plot_table
 
     table = write_table(tmp_path / "g.parquet", _grid_rows(), {"axes": ["Plant.m_final", "model_error"],
                                                                "points": 12})
@@ -346,7 +346,7 @@ def test_plot_names_what_the_table_has_when_asked_for_what_it_lacks(tmp_path, ca
 ])
 def test_the_worked_examples_numbers(m_final, error, expected):
     """README, "Robustness studies": the paper's load with another final mass and a common model error."""
-    from orchestrator.sweep.worker import run_point
+    from comanip.orchestrator.sweep.worker import run_point
 
     params = {"Plant.m_final": m_final, **{k: v * error for k, v in
                                             zip(ARM, (0.6, 0.6, 2.0, 2.0, 0.06, 0.06))}}

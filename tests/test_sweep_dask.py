@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 import pytest
+from comanip.orchestrator.sweep.worker import FAULTS_ENV
 
-from orchestrator.sweep.worker import FAULTS_ENV
 from tests.optional import import_optional
 
 
@@ -101,7 +101,7 @@ def _kill_group(proc):
 def _sweep(*args, env=None):
     """``comanip sweep ARGS`` in a child process (its Dask client and cluster never live in pytest's process):
     (exit status, stdout, stderr)."""
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "sweep", *map(str, args)], env=env or ENV,
+    proc = subprocess.run([sys.executable, "-m", "comanip", "sweep", *map(str, args)], env=env or ENV,
                           capture_output=True, text=True, timeout=900, start_new_session=True)
     return proc.returncode, proc.stdout, proc.stderr
 
@@ -202,7 +202,7 @@ def _spawn_sweep(spec, table, *extra, faults=None):
     env = dict(ENV)
     if faults:
         env[FAULTS_ENV] = json.dumps(faults)
-    return subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(spec), "--out", str(table),
+    return subprocess.Popen([sys.executable, "-m", "comanip", "sweep", str(spec), "--out", str(table),
                              "--in-process", "--no-progress", *extra],
                             env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -228,7 +228,7 @@ def test_a_killed_sweep_resumes_from_its_journal_and_computes_only_what_is_missi
     os.killpg(proc.pid, signal.SIGKILL)  # the command and its cluster, with no chance to tidy up
     proc.wait(timeout=30)
     assert not table.exists()
-    from orchestrator.sweep.table import read_journal
+    from comanip.orchestrator.sweep.table import read_journal
 
     _, before = read_journal(journal)
     assert sorted(r["point"] for r in before) == [0, 1, 2]

@@ -3,11 +3,10 @@
 import math
 
 import pytest
-
-from controller.parameters import controller_params
-from plant.arm import PAPER_ARM, check_regular
-from plant.parameters import make_human, make_plant
-from plant.validation import ParameterError, SingularJacobianError, check_step
+from comanip.controller.parameters import controller_params
+from comanip.plant.arm import PAPER_ARM, check_regular
+from comanip.plant.parameters import make_human, make_plant
+from comanip.plant.validation import ParameterError, SingularJacobianError, check_step
 
 CASES = [
     # (factory, bad values, parameter named, words of the allowed range)
@@ -80,7 +79,7 @@ def test_singular_jacobian_is_a_clear_error(th1, th2):
 
 
 def test_controller_step_at_singularity_raises_not_nan():
-    from controller.parameters import make_controller
+    from comanip.controller.parameters import make_controller
 
     c = make_controller()
     with pytest.raises(SingularJacobianError):

@@ -20,8 +20,8 @@ Psi = (Phi T + T0) / (T - T0)   (eq. 31, controller.estimator.psi).
 
 from dataclasses import asdict, dataclass, field
 
-from controller.estimator import psi as _psi
-from plant.validation import check_cycle, check_schedule, require_nonnegative, require_positive
+from comanip.controller.estimator import psi as _psi
+from comanip.plant.validation import check_cycle, check_schedule, require_nonnegative, require_positive
 
 from .jsonable import jsonable
 

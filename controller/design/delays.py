@@ -12,8 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from plant.validation import ParameterError, require_positive
+from comanip.plant.validation import ParameterError, require_positive
 
 from .lmi import DesignInfeasible, SynthesisResult, synthesize
 from .sampling import _STABLE, SamplingResult, _delays, _inertias, _worst_radius, sample_analysis

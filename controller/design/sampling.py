@@ -30,8 +30,7 @@ is necessary at any h.
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-
-from plant.validation import (
+from comanip.plant.validation import (
     ParameterError,
     check_gains,
     require_finite,
@@ -134,8 +133,8 @@ def cartesian_arm_inertia(arm=None, q=None):
 
     Defaults: the paper's arm at its initial pose (pi/6, 2 pi/3) (about 0.67 and 2.67 kg).
     """
-    from plant.arm import PAPER_ARM, jacobian, mass_matrix
-    from plant.integrator import PAPER_Q0
+    from comanip.plant.arm import PAPER_ARM, jacobian, mass_matrix
+    from comanip.plant.integrator import PAPER_Q0
 
     arm = arm or PAPER_ARM
     q = q or PAPER_Q0
@@ -215,7 +214,7 @@ def _inertias(arm_inertia):
 
 def _delays(delay_steps, compensation):
     """[(D, D^), ...]: host delays with the controller's setting for each (None: D^ = D)."""
-    from controller.controller import MAX_DELAY_STEPS
+    from comanip.controller.controller import MAX_DELAY_STEPS
 
     values = [delay_steps] if np.isscalar(delay_steps) else list(delay_steps)
     if not values:

@@ -1,6 +1,6 @@
 """comanip: co-simulate, design and exchange the human-robot co-manipulation scheme.
 
-The command line (``comanip``, also ``python -m orchestrator.cli``).  Each
+The command line (``comanip``, also ``python -m comanip``).  Each
 command lives in its own module of this package with ``add_parser(subparsers,
 name, help)``: ``build``, ``run`` (with ``plots``, the figures), ``info``,
 ``ssp``, ``design``, ``target``.  Errors a user can cause (``errors.UserError``,
@@ -19,13 +19,13 @@ __all__ = ["main", "build_parser", "COMMANDS"]
 
 # command -> (its module, one line of help)
 COMMANDS = {
-    "build": ("orchestrator.cli.build", "build the plant, human and controller FMUs"),
-    "run": ("orchestrator.cli.run", "co-simulate the system (default: the paper scenario, both modes)"),
-    "info": ("orchestrator.cli.info", "list a component's parameters, inputs, outputs and capabilities"),
-    "ssp": ("orchestrator.cli.ssp", "SSP archives: pack, validate, unpack, repack"),
-    "design": ("orchestrator.cli.design", "LMI analysis/synthesis of the estimator, sampling and cycle checks"),
-    "target": ("orchestrator.cli.target", "serve the controller to a hardware-in-the-loop bridge"),
-    "sweep": ("orchestrator.cli.sweep", "robustness studies: many co-simulations over a spec's axes, on Dask"),
+    "build": ("comanip.orchestrator.cli.build", "build the plant, human and controller FMUs"),
+    "run": ("comanip.orchestrator.cli.run", "co-simulate the system (default: the paper scenario, both modes)"),
+    "info": ("comanip.orchestrator.cli.info", "list a component's parameters, inputs, outputs and capabilities"),
+    "ssp": ("comanip.orchestrator.cli.ssp", "SSP archives: pack, validate, unpack, repack"),
+    "design": ("comanip.orchestrator.cli.design", "LMI analysis/synthesis of the estimator, sampling and cycle checks"),
+    "target": ("comanip.orchestrator.cli.target", "serve the controller to a hardware-in-the-loop bridge"),
+    "sweep": ("comanip.orchestrator.cli.sweep", "robustness studies: many co-simulations over a spec's axes, on Dask"),
 }
 
 
@@ -60,7 +60,7 @@ def main(argv=None):
     if not getattr(args, "func", None):
         parser.print_help()
         return 0 if args.command is None else 2
-    from plant.validation import ParameterError
+    from comanip.plant.validation import ParameterError
 
     try:
         return args.func(args) or 0

@@ -1,4 +1,4 @@
-"""``python -m orchestrator.cli``: the ``comanip`` command."""
+"""``python -m comanip.orchestrator.cli`` (or ``python -m comanip``): the ``comanip`` command."""
 
 import sys
 

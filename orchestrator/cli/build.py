@@ -1,6 +1,6 @@
-"""comanip build: build the FMUs from fmus/ with pythonfmu (only what changed).
+"""comanip build: build the FMUs from comanip's FMU sources with pythonfmu (only what changed).
 
-  comanip build                 into build/fmus/
+  comanip build                 into the FMU cache folder: $COMANIP_FMU_DIR, else ~/.cache/comanip/fmus
   comanip build --out DIR --force
 
 Writes ComanipPlant.fmu, ComanipHuman.fmu, ComanipController.fmu and the HIL bridge
@@ -17,7 +17,9 @@ __all__ = ["add_parser"]
 
 def add_parser(sub, name, help_text):
     p = sub.add_parser(name, help=help_text, description=__doc__, formatter_class=HelpFormatter)
-    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: build/fmus/)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: $COMANIP_FMU_DIR, else $XDG_CACHE_HOME/comanip/fmus, "
+                        "~/.cache/comanip/fmus)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.set_defaults(func=run)
 

@@ -43,7 +43,7 @@ def _arm_inertia(text):
     if text is None:
         return 0.0
     if text.strip().lower() == "paper":
-        from controller.design import cartesian_arm_inertia
+        from comanip.controller.design import cartesian_arm_inertia
 
         return cartesian_arm_inertia()
     try:
@@ -201,7 +201,7 @@ def _cycle_text(c):
 
 
 def _cmd_analyze(args):
-    from controller.design import SolverFailed, analyze
+    from comanip.controller.design import SolverFailed, analyze
 
     gains = parse_gains(args.gains)
     try:
@@ -222,7 +222,13 @@ def _cmd_analyze(args):
 
 
 def _cmd_synthesize(args):
-    from controller.design import DesignInfeasible, SolverFailed, sample_analysis, synthesize, synthesize_for_delays
+    from comanip.controller.design import (
+        DesignInfeasible,
+        SolverFailed,
+        sample_analysis,
+        synthesize,
+        synthesize_for_delays,
+    )
 
     delays = _delay_list(args.delay_steps)
     try:
@@ -279,7 +285,7 @@ def _delay_list(text):
 
 
 def _cmd_sample(args):
-    from controller.design import plot_spectral_radius, sample_analysis
+    from comanip.controller.design import plot_spectral_radius, sample_analysis
 
     gains = parse_gains(args.gains)
     inertia = _arm_inertia(args.arm_inertia)
@@ -303,7 +309,7 @@ def _cmd_sample(args):
 
 
 def _cmd_cycle(args):
-    from controller.design import cycle_check
+    from comanip.controller.design import cycle_check
 
     c = cycle_check(args.T, args.T0, args.Phi, settling=args.settling, h=args.step)
     if args.json:

@@ -2,7 +2,7 @@
 
   comanip info                          every component of the paper system (ssp/comanip.ssd)
   comanip info Controller               one component of it
-  comanip info build/fmus/ComanipPlant.fmu
+  comanip info ~/.cache/comanip/fmus/ComanipPlant.fmu
   comanip info --ssp other.ssp [COMPONENT]
   comanip info Controller --json        one JSON object
 

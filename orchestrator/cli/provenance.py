@@ -8,7 +8,7 @@ import subprocess
 import sys
 import uuid
 
-from .. import REPO_ROOT
+from .. import SOURCE_CHECKOUT
 
 __all__ = ["comanip_version", "git_commit", "host_info", "sha256", "now", "new_run_id"]
 
@@ -23,9 +23,9 @@ def comanip_version():
         return None
 
 
-def git_commit(root=REPO_ROOT):
+def git_commit(root=SOURCE_CHECKOUT):
     """{'commit': hex, 'dirty': bool} of the source tree this code runs from; None when it is not a git checkout."""
-    if not (root / ".git").exists():
+    if root is None or not (root / ".git").exists():
         return None
 
     def git(*args):

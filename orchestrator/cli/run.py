@@ -187,7 +187,7 @@ def _say_building(system):
     """On a terminal, say that comanip's FMUs are about to be built (a few seconds) when they are missing or stale."""
     if not sys.stderr.isatty():
         return
-    from ..fmu_build import FMU_SPECS, _stamp_of, content_hash, find_fmu
+    from ..fmu_build import DEFAULT_FMU_DIR, FMU_SPECS, _stamp_of, content_hash, find_fmu
 
     stale = []
     for comp in system.components.values():
@@ -199,7 +199,7 @@ def _say_building(system):
             if built is None or _stamp_of(built) != content_hash(FMU_SPECS[stem]):
                 stale.append(stem)
     if stale:
-        busy(f"building {', '.join(stale)} (build/fmus/, a few seconds) ...")
+        busy(f"building {', '.join(stale)} ({DEFAULT_FMU_DIR}, a few seconds) ...")
 
 
 # ------------------------------------------------------------------------------- the run
@@ -292,8 +292,8 @@ class Session:
 
     def cycle_settings(self, mode):
         """(T, T0, Phi, F_max) applied in ``mode``: the controller's cycle [s], Phi, the human's saturation [N]."""
-        from controller.parameters import CONTROLLER_PARAMETERS as C
-        from plant.parameters import HUMAN_PARAMETERS as H
+        from comanip.controller.parameters import CONTROLLER_PARAMETERS as C
+        from comanip.plant.parameters import HUMAN_PARAMETERS as H
 
         applied = self.applied.get(mode, {})
 

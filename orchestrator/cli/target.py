@@ -27,7 +27,7 @@ __all__ = ["add_parser"]
 
 
 def add_parser(sub, name, help_text):
-    from hil_link.comanip_v1 import DEFAULT_PORT, SPIN_S
+    from comanip.hil_link.comanip_v1 import DEFAULT_PORT, SPIN_S
 
     p = sub.add_parser(name, help=help_text, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
@@ -48,7 +48,7 @@ def add_parser(sub, name, help_text):
 
 
 def run(args):
-    from hil_link.comanip_v1 import SPIN_S
+    from comanip.hil_link.comanip_v1 import SPIN_S
 
     if not 0 <= args.port <= 65535:
         raise UserError(f"--port {args.port}: must be an integer in [0, 65535] (0: a free port)")

@@ -4,7 +4,7 @@
 * ``closed_loop``: the same sampled-data system in-process, without FMI (the yardstick);
 * ``results``: a run's columns and rows, CSV in and out;
 * ``metrics``: the numbers of metrics.json (amplification, estimate error, saturation, ...);
-* ``bench``: ``python -m orchestrator.cosim.bench``, µs per macro step and real-time factor.
+* ``bench``: ``python -m comanip.orchestrator.cosim.bench``, µs per macro step and real-time factor.
 
 The timing contract they share is ``docs/design.md``.
 """

@@ -1,6 +1,6 @@
 """Benchmark (not a test): the cost of the FMI layer and real-time pacing, paper scenario, from one run.
 
-    python -m orchestrator.cosim.bench [--stop-time 10] [--scheme gauss-seidel] [--repeat 3]
+    python -m comanip.orchestrator.cosim.bench [--stop-time 10] [--scheme gauss-seidel] [--repeat 3]
                                        [--no-libcosim] [--no-before]
                                        [--real-time [--histogram FILE] [--cpu N] [--rt-priority P]]
 
@@ -92,9 +92,9 @@ def _bookkeeping(system, stop_time):
 def _subprocess_master(stop_time, scheme, env_extra):
     """Our master in a fresh process with extra environment (e.g. the direct path off): CPU µs per step."""
     code = ("import json,sys,time\n"
-            "from orchestrator import SSP_DIR\n"
-            "from orchestrator.system.ssd import read_ssd\n"
-            "from orchestrator.cosim.master import CoSimulation, MasterOptions\n"
+            "from comanip.orchestrator import SSP_DIR\n"
+            "from comanip.orchestrator.system.ssd import read_ssd\n"
+            "from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions\n"
             f"with CoSimulation(read_ssd(SSP_DIR / 'comanip.ssd'), MasterOptions(stop_time={stop_time!r}, "
             f"scheme={scheme!r})) as sim:\n"
             "    c0 = time.process_time(); sim.run(); c = time.process_time() - c0\n"

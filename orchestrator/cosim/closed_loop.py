@@ -8,12 +8,11 @@ samples at t_{k-1}, zero at k = 0).  The last row (t_N) repeats the held outputs
 """
 
 import numpy as np
-
-from controller.interface import CONTROLLER_OUTPUTS
-from controller.parameters import make_controller
-from plant.arm import forward_kinematics
-from plant.interface import HUMAN_OUTPUTS, PLANT_OUTPUTS
-from plant.parameters import make_human, make_plant
+from comanip.controller.interface import CONTROLLER_OUTPUTS
+from comanip.controller.parameters import make_controller
+from comanip.plant.arm import forward_kinematics
+from comanip.plant.interface import HUMAN_OUTPUTS, PLANT_OUTPUTS
+from comanip.plant.parameters import make_human, make_plant
 
 from .results import Result
 

@@ -17,8 +17,7 @@ import json
 import math
 
 import numpy as np
-
-from controller.design.jsonable import jsonable
+from comanip.controller.design.jsonable import jsonable
 
 __all__ = ["REQUIRES", "cycle_indices", "mode_metrics", "per_cycle_amplification", "amplification_summary",
            "missing_columns", "jsonable", "json_text"]

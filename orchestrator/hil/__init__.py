@@ -7,8 +7,8 @@
 * ``chaos``: the target's hidden fault injector (``--chaos SEED``);
 * ``dcpx_schema``: the dcpx check against DCP 1.0's XSD (lxml);
 * ``system``: ``ssp/comanip-hil.ssd``, the comanip system with the Controller component
-  taken from the ComanipBridge FMU (``python -m orchestrator.hil.system``);
-* ``bench``: ``python -m orchestrator.hil.bench``, round trip and lockstep speed on loopback, v1 and DCP.
+  taken from the ComanipBridge FMU (``python -m comanip.orchestrator.hil.system``);
+* ``bench``: ``python -m comanip.orchestrator.hil.bench``, round trip and lockstep speed on loopback, v1 and DCP.
 
 The wire protocol and the host (bridge) side are ``hil_link`` (FMU side, standard library only).
 """

@@ -1,11 +1,10 @@
 """Benchmark (not a test): the HIL link's round trip on loopback and the lockstep co-simulation's speed,
 for the comanip HIL protocol v1 and for DCP, side by side.
 
-    python -m orchestrator.hil.bench [--protocol both|v1|dcp] [--stop-time 2] [--round-trips 20000]
-                                     [--repeat 1] [--spin-us US] [--paced 0.5] [--srt 0.5]
+    python -m comanip.orchestrator.hil.bench [--protocol both|v1|dcp] [--stop-time 2] [--round-trips 20000]
+                                             [--repeat 1] [--spin-us US] [--paced 0.5] [--srt 0.5]
 
-Starts ``comanip target --port 0`` and ``comanip target --dcp --port 0`` (through the test suite's
-harness, ``tests/target_process.py``: run it from the repository root) and measures
+Starts ``comanip target --port 0`` and ``comanip target --dcp --port 0`` (``hil.process``) and measures
 
 1. the round trip of one step through the bridge's code, outside an FMU: v1 one STEP -> OUTPUT
    exchange (``hil_link.comanip_v1.Link``), DCP one non-real-time step (``hil_link.comanip_dcp.DcpLink``:
@@ -57,15 +56,15 @@ def _timed_steps(link, n):
 
 def round_trips(host, port, n, spin_s=None):
     """Round-trip times [s] of ``n`` v1 STEP exchanges (after 200 warm-up steps), and the link's counters."""
-    from hil_link import comanip_v1 as hp
+    from comanip.hil_link import comanip_v1 as hp
 
     kwargs = {} if spin_s is None else {"spin_s": spin_s}
     return _timed_steps(hp.Link(host, port, timeout_s=2.0, **kwargs), n)
 
 
 def _dcp_link(host, port, op_mode, spin_s=None):
-    from controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
-    from hil_link import comanip_dcp as cd
+    from comanip.controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+    from comanip.hil_link import comanip_dcp as cd
 
     desc = cd.controller_description(CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, H, host, port)
     return cd.DcpLink(host, port, 2.0, 1, 0, desc, list(CONTROLLER_INPUTS), list(CONTROLLER_OUTPUTS),
@@ -74,14 +73,14 @@ def _dcp_link(host, port, op_mode, spin_s=None):
 
 def dcp_round_trips(host, port, n, spin_s=None):
     """Times [s] of ``n`` DCP non-real-time steps (after 200 warm-up steps), and the master's counters."""
-    from hil_link.dcp.constants import OpMode
+    from comanip.hil_link.dcp.constants import OpMode
 
     return _timed_steps(_dcp_link(host, port, OpMode.NRT, spin_s), n)
 
 
 def dcp_srt(host, port, seconds, spin_s=None):
     """A host that does nothing but the link, ``seconds`` of DCP soft real time: (wall [s], the link)."""
-    from hil_link.dcp.constants import OpMode
+    from comanip.hil_link.dcp.constants import OpMode
 
     link = _dcp_link(host, port, OpMode.SRT, spin_s)
     try:
@@ -132,12 +131,12 @@ def main(argv=None):
                         help="also run S s of DCP soft real time (the link alone, then the co-simulation)")
     args = parser.parse_args(argv)
 
-    from hil_link import comanip_v1 as hp
-    from tests.target_process import TargetProcess  # the suite's harness: run from the repository root
+    from comanip.hil_link import comanip_v1 as hp
 
     from .. import SSP_DIR
     from ..fmu_build import fmu_paths
     from ..system.ssd import read_ssd
+    from .process import TargetProcess
 
     fmu_paths()
     v1, dcp = args.protocol in ("both", "v1"), args.protocol in ("both", "dcp")

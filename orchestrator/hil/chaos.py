@@ -9,7 +9,7 @@ import math
 import random
 import struct
 
-from hil_link import comanip_v1 as hp
+from comanip.hil_link import comanip_v1 as hp
 
 __all__ = ["Chaos"]
 

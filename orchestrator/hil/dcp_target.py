@@ -20,13 +20,13 @@ import json
 import signal
 import sys
 
-from controller import EstimateScaleController
-from controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
-from controller.parameters import controller_params
-from hil_link import comanip_dcp as cd
-from hil_link.dcp import dcpx
-from hil_link.dcp.constants import OpMode, State
-from hil_link.dcp.slave import Slave
+from comanip.controller import EstimateScaleController
+from comanip.controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+from comanip.controller.parameters import controller_params
+from comanip.hil_link import comanip_dcp as cd
+from comanip.hil_link.dcp import dcpx
+from comanip.hil_link.dcp.constants import OpMode, State
+from comanip.hil_link.dcp.slave import Slave
 
 from ..files import write_atomic
 from .target import _peer_text, _raise_stop, _Stop, parameter_summary

@@ -1,6 +1,6 @@
 """The hardware-in-the-loop system: comanip with the Controller component's source swapped for the bridge.
 
-``python -m orchestrator.hil.system`` writes ``ssp/comanip-hil.ssd`` and
+``python -m comanip.orchestrator.hil.system`` writes ``ssp/comanip-hil.ssd`` and
 ``ssp/hil.ssv``.  The SSD is ``orchestrator.system.comanip.comanip_system`` with the
 component ``Controller`` taken from ``resources/ComanipBridge.fmu`` (its
 connectors from the bridge's model description); the connections, the

@@ -17,10 +17,10 @@ import socket
 import sys
 import time
 
-from controller import EstimateScaleController
-from controller.parameters import CONTROLLER_PARAMETERS, controller_params
-from hil_link import comanip_v1 as hp
-from plant.validation import ParameterError
+from comanip.controller import EstimateScaleController
+from comanip.controller.parameters import CONTROLLER_PARAMETERS, controller_params
+from comanip.hil_link import comanip_v1 as hp
+from comanip.plant.validation import ParameterError
 
 from .chaos import Chaos
 

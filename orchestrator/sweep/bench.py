@@ -1,6 +1,6 @@
 """Benchmark of ``comanip sweep``: points per second on 1 and 2 workers, and each worker's memory.
 
-``python -m orchestrator.sweep.bench [--points-per-worker N] [--stop-time S] [--in-process]``
+``python -m comanip.orchestrator.sweep.bench [--points-per-worker N] [--stop-time S] [--in-process]``
 
 Each point is the paper scenario (10 s, h = 0.1 ms, Gauss-Seidel, the real FMUs through the master;
 ``--in-process``: the closed loop), on a LocalCluster of 1, then 2, then again 1 worker process(es)
@@ -61,7 +61,7 @@ def measure(workers, points, stop_time, in_process, folder):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m orchestrator.sweep.bench", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m comanip.orchestrator.sweep.bench", description=__doc__.splitlines()[0])
     p.add_argument("--points-per-worker", type=int, default=3, metavar="N", help="points per worker (default 3)")
     p.add_argument("--stop-time", type=float, default=10.0, metavar="S", help="simulated time per point [s]")
     p.add_argument("--in-process", action="store_true", help="the in-process closed loop instead of the FMUs")

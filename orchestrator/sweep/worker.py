@@ -136,8 +136,8 @@ def _worker_name():
 
 def _cycle(params):
     """(T [s], T0 [s], F_max [N]) of a point: its parameters, else the paper's defaults."""
-    from controller.parameters import CONTROLLER_PARAMETERS as C
-    from plant.parameters import HUMAN_PARAMETERS as H
+    from comanip.controller.parameters import CONTROLLER_PARAMETERS as C
+    from comanip.plant.parameters import HUMAN_PARAMETERS as H
 
     return (params.get("Controller.T", C["T"][0]), params.get("Controller.T0", C["T0"][0]),
             params.get("Human.F_max", H["F_max"][0]))
@@ -174,7 +174,7 @@ def run_point(task):
     ``task``: {point, params (every parameter, 'Component.name': value), scheme, stop_time [s],
     step [s], in_process, digest}.
     """
-    from plant.validation import ParameterError
+    from comanip.plant.validation import ParameterError
 
     from ..cosim.master import SimulationError
     from ..cosim.metrics import mode_metrics

@@ -8,7 +8,7 @@
 * ``xmlsafe``: parsing XML from elsewhere (regular files only, no DTDs or entities, bounded size
   and depth);
 * ``comanip``: comanip's own system (components, connections, parameter sets) as
-  written to ``ssp/`` by ``python -m orchestrator.system``.
+  written to ``ssp/`` by ``python -m comanip.orchestrator.system``.
 
 The data folder ``ssp/`` at the repository root holds what ``comanip`` writes.
 """

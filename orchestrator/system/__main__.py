@@ -1,4 +1,7 @@
-"""``python -m orchestrator.system [FOLDER]``: regenerate ssp/comanip.ssd and its parameter sets (or into FOLDER)."""
+"""``python -m comanip.orchestrator.system [FOLDER]``: regenerate ssp/comanip.ssd and its parameter sets.
+
+(Or write them into FOLDER.)
+"""
 
 import sys
 from pathlib import Path

@@ -1,6 +1,6 @@
 """The comanip system as SSP: components, connectors, connections, parameter sets.
 
-``python -m orchestrator.system`` (``__main__.py``) regenerates ``ssp/comanip.ssd`` and the
+``python -m comanip.orchestrator.system`` (``__main__.py``) regenerates ``ssp/comanip.ssd`` and the
 parameter sets from the FMUs' model descriptions and the parameter tables; the
 test suite checks that the committed files equal what this writes, so the SSD
 (the single source of truth the master reads) never drifts from the FMUs.
@@ -40,8 +40,8 @@ def paper_parameters():
     The host's parameters (Controller.delay_steps) are not the scenario's: the master that runs
     it sets them (docs/design.md, "Host delay").
     """
-    from controller.parameters import CONTROLLER_PARAMETERS, HOST_PARAMETERS
-    from plant.parameters import HUMAN_PARAMETERS, PLANT_PARAMETERS
+    from comanip.controller.parameters import CONTROLLER_PARAMETERS, HOST_PARAMETERS
+    from comanip.plant.parameters import HUMAN_PARAMETERS, PLANT_PARAMETERS
 
     out = {}
     tables = (("Plant", PLANT_PARAMETERS), ("Human", HUMAN_PARAMETERS), ("Controller", CONTROLLER_PARAMETERS))

@@ -40,8 +40,8 @@ TOLERANCES = {
 
 def main():
     sys.path.insert(0, str(ROOT))
-    from orchestrator.cli.provenance import comanip_version, git_commit
-    from orchestrator.cosim.closed_loop import simulate_closed_loop
+    from comanip.orchestrator.cli.provenance import comanip_version, git_commit
+    from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
 
     index = {"generator": "python tests/data/make_expected.py", "comanip_commit": git_commit(),
              "comanip_version": comanip_version(), "stop_time_s": STOP_TIME,

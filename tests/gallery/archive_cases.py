@@ -358,7 +358,7 @@ CASES = [
                      "Integer", lambda b: b.archive(ssd=replace(
                          '<ssd:Connector name="mode" kind="parameter">\n            <ssc:Integer />',
                          '<ssd:Connector name="mode" kind="parameter">\n            <ssc:Real />'))),
-    # ---- run --ssp: the same archives are user errors before anything runs (and build/fmus is not touched)
+    # ---- run --ssp: the same archives are user errors before anything runs (and the FMU cache is not touched)
     run_refusal("run: an FMU missing from the archive", "FMU 'resources/ComanipHuman.fmu' not found in the archive",
                 _missing_human, "3"),
     run_refusal("run: an FMU source outside the archive", "lies outside the archive", _escaping_fmu, "2"),

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest  # noqa: F401 - skips in _condition
 
 REPO = Path(__file__).resolve().parents[2]
-COMANIP = [sys.executable, "-m", "orchestrator.cli"]
+COMANIP = [sys.executable, "-m", "comanip"]
 OUTPUT_ROOTS = ("out", "ro/out", "full/out")  # where a case's run may write
 
 

@@ -3,7 +3,7 @@
 import zipfile
 from pathlib import Path
 
-from orchestrator import SSP_DIR
+from comanip.orchestrator import SSP_DIR
 
 __all__ = ["make_archive", "bind_component_parameters", "jacobi_reference", "fmpy_jacobi", "host_metrics", "H",
            "STEPS"]
@@ -14,7 +14,7 @@ STEPS = 100_000  # the paper scenario's 10 s: what the host runs are compared ov
 
 def make_archive(out_path, fmu_paths):
     """The packed .ssp (SystemStructure.ssd, resources/*.fmu, resources/*.ssv, binding -> resources/paper.ssv)."""
-    from orchestrator.system.archive import pack
+    from comanip.orchestrator.system.archive import pack
 
     return Path(pack(out_path, fmu_paths=fmu_paths))
 
@@ -24,7 +24,7 @@ def bind_component_parameters(archive, out_path, values):
 
     libcosim reads bindings per component (not the system-level one): this is how it gets parameters.
     """
-    from orchestrator.system.ssv import ssv_text
+    from comanip.orchestrator.system.ssv import ssv_text
 
     with zipfile.ZipFile(archive) as src, zipfile.ZipFile(out_path, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
@@ -48,9 +48,8 @@ def host_metrics(result, reference):
     """metrics.json's figures of a host's run whose rows are t_1 .. t_N: row t_0 (the FMUs' outputs after
     initialisation, the same in every host) is taken from ``reference``."""
     import numpy as np
-
-    from orchestrator.cosim.metrics import mode_metrics
-    from orchestrator.cosim.results import Result
+    from comanip.orchestrator.cosim.metrics import mode_metrics
+    from comanip.orchestrator.cosim.results import Result
 
     rows = np.vstack([[reference.data[0, reference.names.index(n)] for n in result.names], result.data])
     full = Result(result.names, rows)
@@ -59,8 +58,8 @@ def host_metrics(result, reference):
 
 def jacobi_reference(steps=STEPS):
     """Our fmpy master on ssp/comanip.ssd in Jacobi mode over ``steps`` macro steps (a Result, rows t_0..t_N)."""
-    from orchestrator.cosim.master import CoSimulation, MasterOptions
-    from orchestrator.system.ssd import read_ssd
+    from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions
+    from comanip.orchestrator.system.ssd import read_ssd
 
     system = read_ssd(SSP_DIR / "comanip.ssd")
     with CoSimulation(system, MasterOptions(scheme="jacobi", stop_time=steps * H)) as sim:
@@ -77,11 +76,10 @@ def fmpy_jacobi(fmu_paths, steps, time_of, unzip_root):
     t_0 .. t_N and columns ``time``, ``Component.output`` in SSD order.
     """
     import numpy as np
+    from comanip.orchestrator.cosim.results import Result
+    from comanip.orchestrator.system.ssd import read_ssd
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
-
-    from orchestrator.cosim.results import Result
-    from orchestrator.system.ssd import read_ssd
 
     system = read_ssd(SSP_DIR / "comanip.ssd")
     insts = {}

@@ -1,0 +1,29 @@
+"""comanip: human-robot co-manipulation of uncertain, time-varying loads as exchangeable simulation components.
+
+The one import name of the distribution.  The repository's top-level folders are its
+sub-packages (pyproject.toml maps them, README "Map"):
+
+* ``comanip.plant``: arm + load dynamics, mass laws, the human-operator model (standard library only);
+* ``comanip.controller``: the estimate/scale controller; ``comanip.controller.design`` its LMI tools;
+* ``comanip.hil_link``: the hardware-in-the-loop wire protocols (standard library only);
+* ``comanip.fmus``: the FMU sources (pythonfmu slave scripts, the FMI shim's C source): package data;
+* ``comanip.ssp``: the system description and its parameter sets: package data;
+* ``comanip.orchestrator``: the co-simulation master, SSP, the FMU build, sweeps, the command line.
+
+Importing ``comanip`` imports nothing else: the FMUs carry ``comanip.plant`` and
+``comanip.controller`` and must not pull in the orchestrator's numpy and fmpy.
+"""
+
+__all__ = ["__version__"]
+
+
+def _version():
+    from importlib import metadata
+
+    try:
+        return metadata.version("comanip")
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+        return "0+unknown"
+
+
+__version__ = _version()

@@ -1,0 +1,7 @@
+"""``python -m comanip``: the ``comanip`` command."""
+
+import sys
+
+from comanip.orchestrator.cli import main
+
+sys.exit(main())
