@@ -4,7 +4,7 @@ Not part of the test suite (tests/test_exit_stress.py runs a ~50-process version
 Written for issue 13 item 1: a process that loaded the FMUs used to abort at exit
 with "corrupted double-linked list" (exit 134), after its work was done.  Cause:
 pythonfmu 0.7.0's wrapper releases its static PyState twice at exit, the second
-time after it was freed (see fmus/native/comanip_fmi2_shim.c, "Process exit").
+time after it was freed (see fmus/native/process_exit.c).
 
     python benchmarks/exit_stress.py            # 500 + 200 + 200 processes, one at a time
     python benchmarks/exit_stress.py --quick    # 60 + 30 + 30

@@ -501,7 +501,7 @@ class ComanipSlave(Fmi2Slave):
     set_real = fast_set_real
 
     # ------------------------------------------------------------------ the shim's direct path
-    # comanip's FMI shim (fmus/native/comanip_fmi2_shim.c) serves fmi2SetReal of the inputs and
+    # comanip's FMI shim (fmus/native/direct_path.c) serves fmi2SetReal of the inputs and
     # fmi2GetReal of the outputs from arrays of its own, and calls ``_fast_step`` for fmi2DoStep:
     # one Python call per macro step instead of three through pythonfmu's wrapper.  Around any
     # other call it keeps both sides equal (``_fast_flush`` before it, ``_fast_refresh`` after it).

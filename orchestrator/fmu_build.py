@@ -36,7 +36,7 @@ from pathlib import Path
 from . import FMU_SOURCES, SSP_DIR
 
 __all__ = ["FmuSpec", "FMU_SPECS", "DEFAULT_FMU_DIR", "default_fmu_dir", "build_fmus", "build_fmu", "fmu_paths",
-           "find_fmu", "BuildError"]
+           "find_fmu", "shim_command", "BuildError"]
 
 
 def default_fmu_dir(environ=os.environ):
@@ -79,7 +79,10 @@ SUPPORT = "comanip_fmu_support.py"
 PRIVATE = "comanip_private"  # resources/comanip_private/comanip/{plant,...}: not importable by the host by accident
 PRIVATE_INIT = ('"""comanip as this FMU carries it: private copies of the sub-packages it runs, nothing else '
                 '(written by comanip.orchestrator.fmu_build)."""\n')
-SHIM_SOURCE = FMU_SOURCES / "native" / "comanip_fmi2_shim.c"
+SHIM_DIR = FMU_SOURCES / "native"  # the shim's sources, one file per job (fmi2_shim.h says which)
+SHIM_SOURCES = tuple(SHIM_DIR / name for name in ("fmi2_api.c", "truthful_status.c", "load_libpython.c",
+                                                   "process_exit.c", "direct_path.c"))
+SHIM_HEADER = SHIM_DIR / "fmi2_shim.h"
 
 
 def _libpython():
@@ -93,26 +96,41 @@ def _libpython():
     return str(Path(libdir) / soname), soname
 
 
-def _shim_command(output):
+def _python_include():
+    """The folder of this Python's Python.h (the shim configures the interpreter with PyConfig); BuildError if none."""
+    import sysconfig
+
+    include = Path(sysconfig.get_paths()["include"])
+    if not (include / "Python.h").is_file():
+        raise BuildError(f"this Python has no C headers ({include}/Python.h); the FMU shim needs them "
+                         "(Debian: python3-dev, or a Python built from source)")
+    return include
+
+
+def shim_command(output, libpython=None, soname=None):
+    """The compiler command that builds the shim into ``output`` (against this Python's libpython, or the given)."""
     import fmpy
 
-    path, soname = _libpython()
-    include = Path(fmpy.__file__).parent / "c-code"
+    path, own_soname = _libpython() if libpython is None or soname is None else (None, None)
+    path, soname = libpython or path, soname or own_soname
+    fmi = Path(fmpy.__file__).parent / "c-code"
     cc = os.environ.get("CC", "cc")
-    return [cc, "-shared", "-fPIC", "-O2", "-Wall", f"-I{include}", f'-DCOMANIP_LIBPYTHON_PATH="{path}"',
-            f'-DCOMANIP_LIBPYTHON_SONAME="{soname}"', "-o", str(output), str(SHIM_SOURCE), "-ldl"]
+    return [cc, "-shared", "-fPIC", "-O2", "-Wall", f"-I{fmi}", f"-I{_python_include()}",
+            f'-DCOMANIP_LIBPYTHON_PATH="{path}"', f'-DCOMANIP_LIBPYTHON_SONAME="{soname}"', "-o", str(output),
+            *map(str, SHIM_SOURCES), "-ldl"]
 
 
 def _install_shim(fmu, model_identifier, workdir):
     """Rewrite ``fmu``: pythonfmu's linux64 binary -> <id>.pythonfmu.so, the compiled shim -> <id>.so."""
     shim = Path(workdir) / f"{model_identifier}.so"
-    cmd = _shim_command(shim)
+    cmd = shim_command(shim)
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except FileNotFoundError:
         raise BuildError(f"no C compiler ({cmd[0]}) to build the FMU shim; install gcc or set CC") from None
     if proc.returncode != 0:
-        raise BuildError(f"compiling {SHIM_SOURCE.name} failed: {proc.stderr.strip().splitlines()[-1:]}")
+        errors = [line for line in proc.stderr.splitlines() if "error" in line] or proc.stderr.strip().splitlines()
+        raise BuildError(f"compiling the FMU shim ({SHIM_DIR}) failed: {errors[:1]}")
     binary = f"binaries/linux64/{model_identifier}.so"
     rewritten = Path(workdir) / "with_shim.fmu"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
@@ -140,7 +158,7 @@ def _inputs(spec):
     files = [(Path("fmus") / spec.script, FMU_SOURCES / spec.script), (Path("fmus") / SUPPORT, FMU_SOURCES / SUPPORT)]
     for pkg in spec.packages:
         files.extend(_package_files(pkg))
-    files.append((Path("fmus/native") / SHIM_SOURCE.name, SHIM_SOURCE))
+    files += [(Path("fmus/native") / p.name, p) for p in (*SHIM_SOURCES, SHIM_HEADER)]
     return files
 
 

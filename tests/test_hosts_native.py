@@ -25,6 +25,7 @@ import pytest
 from comanip.orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
 from comanip.orchestrator.cosim.metrics import mode_metrics, per_cycle_amplification
 from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.fmu_build import shim_command
 from fmpy import read_model_description
 
 from tests.fmu_driver import Driven
@@ -33,7 +34,6 @@ from tests.native.hosts_common import STEPS, H, jacobi_reference, make_archive
 from tests.optional import c_compiler, import_optional, unavailable
 
 NATIVE = Path(__file__).parent / "native"
-SHIM_SOURCE = Path(__file__).parent.parent / "fmus" / "native" / "comanip_fmi2_shim.c"
 CTRL_STEPS = 3000  # 0.3 s: 30 estimate/amplify cycles
 INPUTS = ("q1", "q2", "dq1", "dq2")
 CTRL_OUTPUTS = OUTPUTS["Controller"]
@@ -109,6 +109,11 @@ def test_host_and_shim_do_not_link_python(host, controller):
     assert not any("python" in n for n in _needed(host)), _needed(host)
     shim = folder / "binaries" / "linux64" / "ComanipController.so"
     assert not any("python" in n for n in _needed(shim))  # it dlopens libpython at run time
+    # nor refers to a Python symbol directly (PyConfig's functions too are looked up with dlsym): one would
+    # make the dlopen of the FMU fail in a host without Python, before the shim could load libpython
+    undefined = subprocess.run(["nm", "-D", "--undefined-only", str(shim)], capture_output=True, text=True,
+                               check=True).stdout.split()
+    assert undefined and not [s for s in undefined if s.startswith(("Py", "_Py"))], undefined
 
 
 def test_controller_in_native_host_equals_core_and_fmpy(host, controller, recorded, tmp_path):
@@ -132,8 +137,8 @@ def test_controller_in_native_host_equals_core_and_fmpy(host, controller, record
 def test_native_host_ignores_a_foreign_python3_on_path(host, controller, recorded, tmp_path):
     """A 'python3' earlier on PATH with its own lib/python3.X/os.py must not become the interpreter's home.
 
-    Without the shim's Py_SetPythonHome the embedded interpreter (pythonfmu calls
-    Py_Initialize with program name "python3") took this prefix and died with
+    Without the shim's interpreter configuration (PyConfig home, fmus/native/load_libpython.c) the
+    embedded interpreter (pythonfmu calls Py_Initialize with program name "python3") took this prefix and died with
     "No module named 'encodings'" (here) or "No module named 'math'" (with
     Debian's /usr/bin/python3 first on PATH and a pyenv-built FMU).
     """
@@ -188,10 +193,8 @@ def _shim_variant(controller, tmp_path, name, path, soname):
     moved = tmp_path / name
     shutil.copytree(folder, moved)
     binary = moved / "binaries" / "linux64" / "ComanipController.so"
-    subprocess.run([c_compiler(), "-shared", "-fPIC", "-O2", f"-I{_fmi_include()}",
-                    f'-DCOMANIP_LIBPYTHON_PATH="{path}"', f'-DCOMANIP_LIBPYTHON_SONAME="{soname}"', "-o", str(binary),
-                    str(SHIM_SOURCE), "-ldl"],
-                   check=True, capture_output=True, text=True)
+    c_compiler()
+    subprocess.run(shim_command(binary, path, soname), check=True, capture_output=True, text=True)
     return moved
 
 

@@ -1,0 +1,84 @@
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE
+#endif
+#include <dlfcn.h>
+#include <stdlib.h>
+
+#include "fmi2_shim.h"
+
+/*
+ * Process exit.
+ *
+ * pythonfmu 0.7.0 (PySlaveInstance.cpp, since PR #213; upstream master still
+ * has it) keeps the interpreter state in a file-scope std::shared_ptr<PyState>
+ * pyState, made by the first fmi2Instantiate, and releases it in two places:
+ *   (a) the shared_ptr's static destructor, registered with __cxa_atexit when the
+ *       wrapper is loaded; exit() runs it with the other atexit handlers;
+ *   (b) onLibraryUnload(), an __attribute__((destructor)) that calls the exported
+ *       finalizePythonInterpreter() { pyState = nullptr; }; _dl_fini runs it after
+ *       all atexit handlers.
+ * At exit, (a) frees the 128-byte block of make_shared (control block first) but
+ * leaves the dangling pointer in pyState; (b) then takes that pointer and
+ * atomically decrements the use count at offset 8 of the freed block.  If glibc
+ * made the block the head of a free chunk, offset 8 is the chunk's bk link, now
+ * off by one: a later malloc or free that unlinks a chunk next to it in that
+ * list aborts with "corrupted double-linked list" (seen in libgfortran's
+ * destructor, which runs after (b)).  Every process that instantiated one of
+ * our FMUs does the stray write; whether it aborts depends on the heap layout
+ * (environment size, paths, hash seed, number of FMUs).
+ *
+ * Fix: the shim calls finalizePythonInterpreter() itself from an atexit handler
+ * registered after the wrapper is loaded, so it runs before (a) (atexit handlers
+ * run in reverse order of registration).  The PyState is released once, while
+ * valid; (a) and (b) then find an empty pointer and do nothing.  The release
+ * only joins the PyState's finished helper thread: the interpreter is the host's
+ * (a Python host) or the shim's (a native host, load_libpython.c), never
+ * pythonfmu's, so pythonfmu finalises nothing.
+ *
+ * The handler must run only at exit, never when a host dlcloses the FMU: dlclose
+ * runs a library's atexit handlers (__cxa_finalize), and finalising Python then
+ * would pull the interpreter from under the host's other FMUs (native hosts) and
+ * make a reload re-initialise it.  So the shim first pins itself (RTLD_NODELETE,
+ * like the wrapper it forwards to): once it has loaded a wrapper, both stay
+ * mapped until the process ends, and a host that dlcloses and reloads the FMU
+ * from the same path gets the same shim and wrapper again (so a changed FMU
+ * binary needs a new path or a new process, as the wrapper always did).  Each
+ * FMU copy in a process has its own shim and wrapper, hence its own handler for
+ * its own pyState.
+ *
+ * After the handler, the interpreter may be gone (a Python host finalises it before
+ * exit() runs the handlers), yet hosts still call: OMSimulator calls fmi2Terminate from a C++
+ * static destructor after exit() began, a Python host that skipped fmi2Terminate and
+ * fmi2FreeInstance after an error frees its instances while it shuts down.  Any such
+ * call would take the GIL of a dead interpreter (SIGSEGV in PyGILState_Ensure).  So
+ * the handler first sets shim_after_exit, and from then on every FMI call returns
+ * without touching Python or pythonfmu: fmi2Terminate and fmi2FreeInstance as done
+ * (fmi2OK: there is nothing left to release), every other call fmi2Error. */
+
+typedef void FinalizePythonInterpreterTYPE(void);
+static FinalizePythonInterpreterTYPE *p_finalizePythonInterpreter = NULL;
+
+volatile int shim_after_exit = 0;
+
+static void release_python_state_at_exit(void)
+{
+    shim_after_exit = 1; /* from here on every FMI call is refused without touching Python (fmi2_api.c) */
+    p_finalizePythonInterpreter();
+}
+
+/* Right after the wrapper is loaded (so after its static destructors were
+ * registered): pin this library, self_path, and register the exit handler.  A
+ * wrapper without finalizePythonInterpreter (another pythonfmu version) is left
+ * alone. */
+void release_python_state_at_exit_of(void *wrapper, const char *self_path)
+{
+    p_finalizePythonInterpreter = (FinalizePythonInterpreterTYPE *)dlsym(wrapper, "finalizePythonInterpreter");
+    if (p_finalizePythonInterpreter == NULL) {
+        return;
+    }
+    /* RTLD_NOLOAD: only add RTLD_NODELETE to this already loaded library */
+    if (dlopen(self_path, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE) == NULL) {
+        return; /* cannot happen for a loaded library; without the pin the handler could run at dlclose */
+    }
+    atexit(release_python_state_at_exit);
+}
