@@ -10,11 +10,28 @@ sub-packages (pyproject.toml maps them, README "Map"):
 * ``comanip.ssp``: the system description and its parameter sets: package data;
 * ``comanip.orchestrator``: the co-simulation master, SSP, the FMU build, sweeps, the command line.
 
-Importing ``comanip`` imports nothing else: the FMUs carry ``comanip.plant`` and
-``comanip.controller`` and must not pull in the orchestrator's numpy and fmpy.
+The main job as a function (``comanip.orchestrator.scenario``)::
+
+    import comanip
+    outcome = comanip.simulate(mode="es", stop_time=2.0, parameters={"Controller.Phi": 2.0})
+    outcome.metrics["es"]["amplification"]   # x, y: per-cycle median of mean F_R / mean F_H
+
+Importing ``comanip`` imports nothing else (``simulate`` and the errors load on first use): the
+FMUs carry ``comanip.plant`` and ``comanip.controller`` and must not pull in numpy and fmpy.
 """
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "simulate", "Outcome", "UserError", "SimulationError"]
+
+_LAZY = {"simulate": "comanip.orchestrator.scenario", "Outcome": "comanip.orchestrator.scenario",
+         "UserError": "comanip.orchestrator.errors", "SimulationError": "comanip.orchestrator.errors"}
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'comanip' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(_LAZY[name]), name)
 
 
 def _version():

@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, check_regular, make_arm_terms
+from ..plant.faults import FAULT_DIVERGED, FAULT_INPUT
 from ..plant.validation import (
     ParameterError,
     check_gains,
@@ -64,7 +65,11 @@ ESTIMATE_BOUND_FACTOR = 10.0  # |F_hat| beyond this many times F_H_max is a faul
 
 
 class ControllerFault(ArithmeticError):
-    """A step that cannot produce a valid output (NaN input, a result out of its bounds)."""
+    """A step that cannot produce a valid output: a result out of its bounds (``fault`` diverged), a NaN input."""
+
+    def __init__(self, message, fault=FAULT_DIVERGED):
+        super().__init__(message)
+        self.fault = fault
 
 
 @dataclass(frozen=True)
@@ -166,7 +171,8 @@ class EstimateScaleController:
         P = self.params
         h = P.h
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(dq1) and math.isfinite(dq2)):
-            raise ControllerFault(f"non-finite input at t = {t!r} s: q = ({q1!r}, {q2!r}), dq = ({dq1!r}, {dq2!r})")
+            raise ControllerFault(f"non-finite input at t = {t!r} s: q = ({q1!r}, {q2!r}), dq = ({dq1!r}, {dq2!r})",
+                                  FAULT_INPUT)
         if self.prev_dq is None:
             ddq1 = ddq2 = 0.0
         else:

@@ -69,6 +69,10 @@ class ComanipBridge(Fmi2Slave):
     OUTPUTS = interface.CONTROLLER_OUTPUTS
     INIT_ERRORS = (hp.LinkError,)
 
+    def init_fault(self, exc):
+        """A refused parameter, or the target that did not answer (or refused)."""
+        return support.faults.FAULT_PARAMETER if exc.parameter else support.faults.FAULT_FAILED
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.host = "127.0.0.1"
@@ -91,7 +95,7 @@ class ComanipBridge(Fmi2Slave):
             what = "its registration and configuration"
         else:
             raise hp.LinkError(f"parameter protocol = {self.protocol!r} is out of range: allowed 1 (comanip HIL "
-                               "protocol v1) or 2 (DCP 1.0)")
+                               "protocol v1) or 2 (DCP 1.0)", "protocol")
         try:
             ready = link.start(self.t_start)
         except hp.LinkError:
@@ -113,12 +117,12 @@ class ComanipBridge(Fmi2Slave):
     def _dcp_link(self):
         if self.dcp_op_mode not in cd.OP_MODES:
             raise hp.LinkError(f"parameter dcp_op_mode = {self.dcp_op_mode!r} is out of range: allowed 2 "
-                               "(non-real time) or 1 (soft real time)")
+                               "(non-real time) or 1 (soft real time)", "dcp_op_mode")
         if self.dcpx:
             try:
                 desc = dcpx.read(self.dcpx)
             except dcpx.DcpxError as exc:
-                raise hp.LinkError(f"parameter dcpx = {self.dcpx!r}: {exc}") from None
+                raise hp.LinkError(f"parameter dcpx = {self.dcpx!r}: {exc}", "dcpx") from None
         else:
             desc = cd.controller_description(interface.CONTROLLER_INPUTS, interface.CONTROLLER_OUTPUTS)
         return cd.DcpLink(self.host, self.port, self.timeout_s, self.mode, self.delay_steps, desc,
@@ -135,11 +139,11 @@ class ComanipBridge(Fmi2Slave):
             (self.tau1, self.tau2, self.F_hat_x, self.F_hat_y, self.F_R_x, self.F_R_y,
              self.phase) = link.step(k, current_time, step_size, self.q1, self.q2, self.dq1, self.dq2)
         except hp.LinkError as exc:
-            self.error(str(exc))  # names the target, the step (k, t) and the time waited
+            self.error(str(exc), support.faults.FAULT_FAILED)  # names the target, the step (k, t) and the time waited
             return False
         except KeyboardInterrupt:
             link.failed = f"interrupted (Ctrl-C) while waiting for target {link.target}, step k = {k}"
-            self.error(link.failed)
+            self.error(link.failed, support.faults.FAULT_FAILED)
             return False
         return True
 

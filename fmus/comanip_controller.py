@@ -44,13 +44,13 @@ class ComanipController(Fmi2Slave):
             try:
                 core.retune(self._params())
             except plant.ParameterError as exc:
-                self.error(f"at t = {current_time!r} s: {exc}")
+                self.error(f"at t = {current_time!r} s: {exc}", exc.fault)
                 return False
             self.changed = False
         try:
             out = core.step(current_time, self.q1, self.q2, self.dq1, self.dq2)
         except ArithmeticError as exc:  # SingularJacobianError, ControllerFault
-            self.error(f"step at t = {current_time!r} s failed: {exc}")
+            self.error(f"step at t = {current_time!r} s failed: {exc}", support.fault_of_exception(exc))
             return False
         self.tau1, self.tau2, self.F_hat_x, self.F_hat_y, self.F_R_x, self.F_R_y, self.phase = out
         return True

@@ -7,8 +7,8 @@ every FMU the first one's copy.  Everything else they share is here.
 
 * ``load_private``: the FMU's own copies of the packages (``comanip.plant``,
   ``comanip.controller``) or single modules it carries in ``resources/comanip_private/``,
-  loaded without touching ``sys.modules``, so an FMU runs the code it carries
-  even in a host process that has other versions of those packages loaded.
+  under names of its own, so an FMU runs the code it carries even in a host
+  process that has other versions of those packages loaded (comanip's own master).
 * ``declare``: registers a variable with its unit and description; pythonfmu
   has no unit attribute, so ``RealWithUnit`` writes it and
   ``add_unit_definitions`` adds the FMI 2.0 ``UnitDefinitions`` they need.
@@ -192,6 +192,23 @@ def load_module(name, path):
     return module
 
 
+def _faults():
+    """The FMU's own copy of comanip.plant.faults (the log category of each kind of fault), or the installed one."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), PRIVATE, "comanip", "plant", "faults.py")
+    if os.path.exists(path):
+        return load_module(f"{__name__}_faults", path)
+    return importlib.import_module("comanip.plant.faults")
+
+
+faults = _faults()
+
+
+def fault_of_exception(exc):
+    """The kind of fault an exception of the models reports (its ``fault``; else 'failed')."""
+    fault = getattr(exc, "fault", None)
+    return fault if fault in faults.FAULTS else faults.FAULT_FAILED
+
+
 def load_private(script, *names):
     """The FMU's own copies of ``names`` (a tuple of modules, in order); ``script``: the slave script's ``__file__``.
 
@@ -222,28 +239,45 @@ def load_private(script, *names):
 def _import_private(resources, names):
     """{name: module} of the modules ``comanip.<name>`` from ``resources`` (or the installed comanip if absent there).
 
-    While importing, the host's own ``comanip`` modules, if any, are moved out of
-    sys.modules and restored afterwards; the private copies are not left in sys.modules.
+    The FMU's copy of ``comanip`` is imported under a name of its own, ``_comanip_private_<hash>`` of
+    its folder and its build stamp (``comanip_build.json``): the FMU-side packages import each other
+    relatively (``from ..plant import ...``), so they work under any name, and the host's own
+    ``comanip`` (comanip's master, a sweep worker whose other threads import from it meanwhile) is
+    never touched.  The copy is imported once per process and FMU copy; every instance of that
+    FMU uses it (module code is stateless: the models' state lives in the instances).
     """
     if not names:
         return {}
-    bundled = all(os.path.isdir(os.path.join(resources, "comanip", n.split(".")[0])) for n in names)
-    if not bundled:  # the script run from the source tree: the normal import
+    root = os.path.join(resources, "comanip")
+    if not all(os.path.isdir(os.path.join(root, n.split(".")[0])) for n in names):  # run from the source tree
         return {n: importlib.import_module(f"comanip.{n}") for n in names}
+    top = _private_package(resources, root)
+    return {n: importlib.import_module(f"{top}.{n}") for n in names}
 
-    def ours(key):
-        return key == "comanip" or key.startswith("comanip.")
 
-    saved = {k: sys.modules.pop(k) for k in list(sys.modules) if ours(k)}
-    sys.path.insert(0, resources)
+def _private_package(resources, root):
+    """The name in sys.modules of this FMU copy's private ``comanip`` package (imported if not yet)."""
+    import hashlib
+
+    stamp = os.path.join(os.path.dirname(resources), "comanip_build.json")
     try:
-        loaded = {n: importlib.import_module(f"comanip.{n}") for n in names}
-        for k in [k for k in sys.modules if ours(k)]:
-            del sys.modules[k]
-    finally:
-        sys.path.remove(resources)
-        sys.modules.update(saved)
-    return loaded
+        with open(stamp, "rb") as fh:
+            built = fh.read()
+    except OSError:
+        built = b""
+    key = os.path.realpath(resources).encode("utf-8", "surrogateescape") + b"\0" + built
+    name = f"_comanip_private_{hashlib.sha256(key).hexdigest()[:16]}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, os.path.join(root, "__init__.py"),
+                                                      submodule_search_locations=[root])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[name]
+            raise
+    return name
 
 
 def forget_module(name):
@@ -451,7 +485,8 @@ class ComanipSlave(Fmi2Slave):
     ``initialise()`` (build ``self.core`` from the parameters; raise one of
     ``INIT_ERRORS`` for a bad value) and ``step(t, h)`` (return False after
     logging an error).  Errors are logged with status fmi2Error, which comanip's
-    FMI shim turns into the call's return status.
+    FMI shim turns into the call's return status, under the log category of their
+    kind of fault (``error``; comanip.plant.faults), declared in LogCategories.
 
     What FMI 2.0 forbids a host is refused that way too, and changes nothing: setting an
     output, a variable of another type or none, a fixed parameter after
@@ -462,6 +497,8 @@ class ComanipSlave(Fmi2Slave):
 
     author = "comanip"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-4)
+    log_categories = {**Fmi2Slave.log_categories,
+                      **{faults.log_category(f): text for f, text in faults.DESCRIPTIONS.items()}}
     PARAMETERS = {}  # name -> (default, unit, description)
     RANGES = {}  # name -> (min, max) of the parameters whose range is known (None: unbounded)
     TUNABLE = ()  # parameters that may change during a run
@@ -611,9 +648,14 @@ class ComanipSlave(Fmi2Slave):
     def parameter_values(self):
         return {name: getattr(self, name) for name in self.PARAMETERS}
 
-    def error(self, message):
-        """Log ``message`` as an error of this instance (the call returns fmi2Error)."""
-        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+    def error(self, message, fault=faults.FAULT_CALL):
+        """Log ``message`` as an error of this instance (the call returns fmi2Error), under the log category of
+        ``fault`` (comanip.plant.faults; default: a call refused)."""
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.error, faults.log_category(fault))
+
+    def init_fault(self, exc):
+        """The kind of fault an exception of ``INIT_ERRORS`` reports (comanip.plant.faults)."""
+        return fault_of_exception(exc)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.t_start = start_time
@@ -624,7 +666,7 @@ class ComanipSlave(Fmi2Slave):
             self.initialise()
         except self.INIT_ERRORS as exc:
             self.init_error = str(exc)
-            self.error(self.init_error)
+            self.error(self.init_error, self.init_fault(exc))
         else:
             self.clock = StepClock(self.t_start, self.fixed_step())
         self.changed = False
@@ -652,7 +694,7 @@ class ComanipSlave(Fmi2Slave):
             return False
         n, refusal = clock.check(current_time, step_size)
         if refusal is not None:
-            self.error(refusal)
+            self.error(refusal, faults.FAULT_STEP)
             return False
         if n == 1:
             ok = self.step(current_time, step_size)

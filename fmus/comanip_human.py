@@ -44,14 +44,14 @@ class ComanipHuman(Fmi2Slave):
             try:
                 fresh = self._make(step_size)
             except plant.ParameterError as exc:
-                self.error(f"at t = {current_time!r} s: {exc}")
+                self.error(f"at t = {current_time!r} s: {exc}", exc.fault)
                 return False
             fresh.zx, fresh.zy, fresh.origin = core.zx, core.zy, core.origin
             self.core = core = fresh
             self.changed = False
         x, y = self.x, self.y
         if not (math.isfinite(x) and math.isfinite(y)):
-            self.error(f"non-finite input at t = {current_time!r} s: x = {x!r}, y = {y!r}")
+            self.error(f"non-finite input at t = {current_time!r} s: x = {x!r}, y = {y!r}", support.faults.FAULT_INPUT)
             return False
         self.F_H_x, self.F_H_y, self.x_d, self.y_d = core.step(current_time, x, y)
         return True

@@ -44,7 +44,7 @@ class ComanipPlant(Fmi2Slave):
         try:
             self.core.step(current_time, step_size, self.tau1, self.tau2, self.F_H_x, self.F_H_y)
         except ArithmeticError as exc:  # PlantDiverged
-            self.error(f"step at t = {current_time!r} s failed: {exc}")
+            self.error(f"step at t = {current_time!r} s failed: {exc}", support.fault_of_exception(exc))
             return False
         self._publish(current_time + step_size)
         return True

@@ -173,7 +173,7 @@ class DcpLink:
             lo, hi = v.type_attributes.get("min"), v.type_attributes.get("max")
             if value is not None and ((lo is not None and value < float(lo)) or (hi is not None and value > float(hi))):
                 raise LinkError(f"parameter {name} = {value!r} is out of range: allowed [{lo}, {hi}] "
-                                f"(slave description {d.name!r})")
+                                f"(slave description {d.name!r})", name)
             self.parameters[name] = value
         num, den = d.default_resolution()
         self.h = num / den  # the slave's step: the host must use it

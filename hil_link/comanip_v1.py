@@ -121,7 +121,12 @@ class Malformed(ValueError):
 
 
 class LinkError(RuntimeError):
-    """The link could not complete a request (timeout, or the target refused it)."""
+    """The link could not complete a request (timeout, or the target refused it); ``parameter``: the name of the
+    bridge's parameter whose value it refused, if that was the reason."""
+
+    def __init__(self, message, parameter=None):
+        super().__init__(message)
+        self.parameter = parameter
 
 
 def next_seq(seq):
@@ -217,7 +222,7 @@ def check_link_parameters(host, port, timeout_s, mode):
     """LinkError naming the first of the bridge's parameters that is out of range."""
 
     def bad(name, value, allowed):
-        return LinkError(f"parameter {name} = {value!r} is out of range: allowed {allowed}")
+        return LinkError(f"parameter {name} = {value!r} is out of range: allowed {allowed}", name)
 
     if not isinstance(host, str) or not host.strip():
         raise bad("host", host, "a host name or IP address")

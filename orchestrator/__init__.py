@@ -5,10 +5,13 @@
 * ``hil``: hardware in the loop, the target side (``comanip target``) and the HIL system;
 * ``cli``: the ``comanip`` command, one module per command, the figures;
 * ``sweep``: robustness studies, many co-simulations on Dask into one table (``comanip sweep``);
+* ``scenario``: a run as a library: opening a system, the parameter values and their checks, the
+  plan, running it (``comanip.simulate``); ``comanip run``, ``comanip sweep`` and Python callers share it;
 * ``fmu_build``: building the FMUs from ``fmus/`` and finding a component's FMU;
+* ``errors``: comanip's exceptions, with fields (kind, component, call, status, time, parameter);
 * ``files``: writing a file so that one that looks complete is complete.
 
-Imports point down that list (``cli`` → ``sweep`` → ``hil`` → ``cosim`` → ``system``), never up.
+Imports point down (``cli`` → ``sweep`` → ``scenario`` → ``hil`` → ``cosim`` → ``system``), never up.
 The constants here are the package-data folders that everything else reads, found through
 ``importlib.resources`` (so they are the same in a source checkout and in an installed wheel).
 """

@@ -8,6 +8,7 @@ tau [N m] and F_H [N]; the mass law m(t) is evaluated at each stage's time.
 import math
 
 from .arm import PAPER_ARM, forward_kinematics, make_dynamics, tip_velocity
+from .faults import FAULT_DIVERGED
 from .mass_laws import PAPER_MASS
 from .validation import require_finite, require_integer
 
@@ -21,6 +22,8 @@ PAPER_Q0 = (math.pi / 6.0, 2.0 * math.pi / 3.0)
 
 class PlantDiverged(ArithmeticError):
     """The state became NaN or infinite."""
+
+    fault = FAULT_DIVERGED
 
 
 class ArmPlant:

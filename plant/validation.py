@@ -8,6 +8,8 @@ value given and the allowed range.  Standard library only (runs inside FMUs).
 
 import math
 
+from .faults import FAULT_DIVERGED, FAULT_PARAMETER
+
 __all__ = [
     "ParameterError",
     "SingularJacobianError",
@@ -27,7 +29,9 @@ __all__ = [
 
 
 class ParameterError(ValueError):
-    """A parameter outside its allowed range; the message names it."""
+    """A parameter outside its allowed range; the message names it ('parameter NAME = VALUE ...')."""
+
+    fault = FAULT_PARAMETER
 
     def __init__(self, name, value, allowed):
         self.name = name
@@ -35,9 +39,22 @@ class ParameterError(ValueError):
         self.allowed = allowed
         super().__init__(f"parameter {name} = {value!r} is out of range: allowed {allowed}")
 
+    @staticmethod
+    def name_in(message):
+        """The parameter a ParameterError's message (as an FMU logs it, after any prefix) names, or None."""
+        at = message.find("parameter ")
+        while at >= 0:
+            name, eq, _ = message[at + len("parameter "):].partition(" = ")
+            if eq and name and all(c.isalnum() or c in "_." for c in name):
+                return name
+            at = message.find("parameter ", at + 1)
+        return None
+
 
 class SingularJacobianError(ArithmeticError):
     """J(q) is singular (Assumption 1 of the paper is violated)."""
+
+    fault = FAULT_DIVERGED
 
 
 def require_finite(name, value):

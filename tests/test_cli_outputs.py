@@ -4,8 +4,8 @@ import errno
 import json
 
 import pytest
-from comanip.orchestrator.cli.errors import UserError
 from comanip.orchestrator.cli.outputs import KNOWN_NAMES, OutputFolder, WriteFailed, partial_name
+from comanip.orchestrator.errors import UserError
 from comanip.orchestrator.files import write_atomic
 
 

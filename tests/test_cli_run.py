@@ -339,7 +339,7 @@ def test_a_foreign_system_gets_its_csv_and_says_what_does_not_apply(fmus, tmp_pa
 
 def test_string_parameters_pass_through_set_and_ssv(tmp_path):
     from comanip.orchestrator import SSP_DIR
-    from comanip.orchestrator.cli.run import parse_assignment
+    from comanip.orchestrator.scenario.values import parse_assignment
     from comanip.orchestrator.system.ssd import read_ssd
     from comanip.orchestrator.system.ssv import read_ssv, write_ssv
 

@@ -3,8 +3,8 @@
 pythonfmu 0.7.0's wrapper wrote into its freed PyState at exit, which corrupted
 malloc's free lists; a later free() in libgfortran's destructor then aborted
 ("corrupted double-linked list", exit 134) in some heap layouts.  The FMU shim
-now releases that state at exit before the wrapper can (fmus/native/process_exit.c).  The first test is the small version of
-benchmarks/exit_stress.py, which runs 900 processes and can scan heap layouts;
+now releases that state at exit before the wrapper can (fmus/native/process_exit.c).  The first
+test is the small version of benchmarks/exit_stress.py, which runs 900 processes and can scan heap layouts;
 the second looks for the stray write itself, with valgrind.
 """
 

@@ -260,4 +260,5 @@ def test_non_finite_input_is_an_error_with_message(fmus):
             d.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-4)
     finally:
         d.fmu.freeInstance()
-    assert any(status == 3 and "non-finite input" in text for _, status, text in d.messages), d.messages
+    assert any(m.status == 3 and "non-finite input" in m.text and m.category == "comanip.input" for m in d.messages), \
+        d.messages

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import pytest
 from comanip.orchestrator import SSP_DIR
-from comanip.orchestrator.cli.errors import UserError
-from comanip.orchestrator.cli.run import parse_assignment
+from comanip.orchestrator.errors import UserError
+from comanip.orchestrator.scenario.values import parse_assignment
 from comanip.orchestrator.system.archive import open_ssp
 from comanip.orchestrator.system.parameters import ParameterTypeError, check_types
 from comanip.orchestrator.system.ssd import SSD_NS, SSPError, System, read_ssd

@@ -80,8 +80,8 @@ def _carried(fmu, private="resources/comanip_private/comanip/"):
 def test_only_the_bridge_carries_the_wire_protocol(fmus):
     for name, path in fmus.items():
         assert any(f.startswith("hil_link/") for f in _carried(path)) == (name == "ComanipBridge"), name
-    assert {f for f in _carried(fmus["ComanipBridge"]) if not f.startswith("hil_link/")} == {"__init__.py",
-                                                                                          "controller/interface.py"}
+    assert {f for f in _carried(fmus["ComanipBridge"]) if not f.startswith("hil_link/")} == {
+        "__init__.py", "controller/interface.py", "plant/faults.py"}
 
 
 def test_hil_ssp_is_generated_and_swaps_only_the_controller(fmus, tmp_path):
@@ -113,7 +113,7 @@ def test_bridge_refuses_to_save_the_targets_state(target):
         sim.run()
         with pytest.raises(FMICallException, match="status 3"):
             sim.instances["Controller"].fmu.getFMUstate()
-    assert any("fmi2GetFMUstate is not supported" in text for _, status, text in sim.log if status == 3)
+    assert any("fmi2GetFMUstate is not supported" in text for _, status, text, _ in sim.log if status == 3)
     assert target.wait_for(r"STOP after 100 steps")
 
 
@@ -206,7 +206,7 @@ def test_junk_at_both_ends_is_dropped_and_counted_and_changes_nothing(hil_refere
             result = sim.run()
             stop.set()
             sender.join()
-        log = [text for name, status, text in sim.log if name == "Controller" and "counters=" in text]
+        log = [text for name, status, text, _ in sim.log if name == "Controller" and "counters=" in text]
     finally:
         stop.set()
         target.stop()

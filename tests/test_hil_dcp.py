@@ -243,7 +243,7 @@ def test_soft_real_time_run_through_the_bridge_reports_lateness(target):
               "Controller.mode": 0}
     with CoSimulation(system, MasterOptions(stop_time=0.1, parameters=params)) as sim:
         result = sim.run()
-    logged = [(status, text) for name, status, text in sim.log if name == "Controller" and "counters=" in text]
+    logged = [(status, text) for name, status, text, _ in sim.log if name == "Controller" and "counters=" in text]
     assert len(logged) == 1, sim.log
     status, text = logged[0]
     m = re.search(r"DCP SRT link to 'comanip_controller' .*: 1000 steps, .*soft real time: (\d+) outputs late "
@@ -358,44 +358,36 @@ def test_ctrl_c_while_the_bridge_waits_at_start_is_one_clean_line(fmus, tmp_path
 # ---------------------------------------------------------------------------- the bridge's hil_link stays its own
 
 
-def test_the_bridge_keeps_its_hil_link_out_of_the_hosts_modules(fmus, tmp_path):
-    """A host with a module of its own named hil_link keeps it; the bridge's copy is in no sys.modules entry."""
-    fake = tmp_path / "host" / "hil_link"
+def test_the_bridge_keeps_its_copy_of_comanip_out_of_the_hosts(fmus, tmp_path):
+    """A host with a package of its own named comanip keeps it: the bridge imports its copy (hil_link) under a
+    name of its own, which two instances of the same FMU share, and puts no folder of it on sys.path."""
+    fake = tmp_path / "host" / "comanip"
     fake.mkdir(parents=True)
     (fake / "__init__.py").write_text("WHO = 'the host'\n")
     script = textwrap.dedent(f"""
         import sys
         sys.path.insert(0, {str(tmp_path / 'host')!r})
-        from comanip import hil_link
+        import comanip
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
         d = extract({str(fmus['ComanipBridge'])!r})
         md = read_model_description(d)
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="ComanipBridge", instanceName="b")
-        fmu.instantiate()
-        leaked = sorted(k for k in sys.modules if k.startswith("hil_link.") or "comanip_dcp" in k)
+        before = set(sys.modules)
+        fmus = [FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="ComanipBridge", instanceName=n)
+                for n in ("a", "b")]
+        for fmu in fmus:
+            fmu.instantiate()
+        new = sorted(k for k in set(sys.modules) - before if "hil_link" in k or k.startswith("comanip"))
+        tops = sorted({{k.split(".")[0] for k in new}})
         private = [p for p in sys.path if "comanip_private" in p]  # (pythonfmu itself adds resources/)
-        print("RESULT", sys.modules["hil_link"].WHO, leaked, private)
-        fmu.freeInstance()
+        print("RESULT", sys.modules["comanip"].WHO, tops, any(k.endswith(".hil_link.comanip_v1") for k in new),
+              private)
+        for fmu in fmus:
+            fmu.freeInstance()
     """)
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    assert "RESULT the host [] []" in r.stdout, r.stdout + r.stderr
-
-
-def test_hil_link_imports_nothing_lazily():
-    """The bridge's hil_link is out of sys.modules once imported: a relative import inside a function would fail."""
-    import ast
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1] / "hil_link"
-    late = []
-    for path in sorted(root.rglob("*.py")):
-        tree = ast.parse(path.read_text())
-        top = {id(n) for n in tree.body}
-        for node in ast.walk(tree):
-            if isinstance(node, (ast.Import, ast.ImportFrom)) and id(node) not in top:
-                late.append(f"{path.relative_to(root.parent)}:{node.lineno}")
-    assert len(list(root.rglob("*.py"))) >= 10 and not late, late
+    m = re.search(r"RESULT the host \['(_comanip_private_[0-9a-f]{16})'\] True \[\]", r.stdout)
+    assert m, r.stdout + r.stderr
 
 
 def test_a_target_with_another_step_is_driven_through_the_dcpx_it_wrote(fmus, tmp_path):

@@ -167,7 +167,7 @@ def test_time_must_run_on_and_fixed_steps_are_whole_multiples(fmus, name):
             d.messages.clear()
             with pytest.raises(FMICallException, match="status 3"):
                 d.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step)
-            errors = [m for _, s, m in d.messages if s == 3]
+            errors = [m for _, s, m, _ in d.messages if s == 3]
             assert len(errors) == 1 and (f"t = {t!r} s" in errors[0] or f"{step!r} s" in errors[0]), errors
         d.fmu.doStep(currentCommunicationPoint=2e-4, communicationStepSize=3e-4)  # 3 h, then on from 5 h
         d.fmu.doStep(currentCommunicationPoint=5e-4, communicationStepSize=1e-4)
@@ -188,6 +188,6 @@ def test_a_failed_step_leaves_the_fmu_failed_with_nan_outputs(fmus):
         d.messages.clear()
         with pytest.raises(FMICallException):
             d.fmu.doStep(currentCommunicationPoint=2e-4, communicationStepSize=1e-4)
-        assert any("failed earlier and cannot go on" in m for _, s, m in d.messages if s == 3), d.messages
+        assert any("failed earlier and cannot go on" in m for _, s, m, _ in d.messages if s == 3), d.messages
     finally:
         d.close()

@@ -72,6 +72,20 @@ def test_fmu_side_code_imports_only_the_standard_library(folder):
     assert not bad, "\n".join(bad)
 
 
+@pytest.mark.parametrize("folder", ["plant", "controller", "hil_link"])
+def test_fmu_side_packages_import_each_other_relatively(folder):
+    """An FMU imports its copy of comanip under a name of its own (comanip_fmu_support._import_private):
+    an absolute 'comanip.plant' there would reach the host's comanip, or none."""
+    bad = []
+    for path in _modules(folder):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else []
+            bad += [f"{path.relative_to(ROOT)}:{node.lineno} imports {n}" for n in names
+                    if n == "comanip" or n.startswith("comanip.")]
+    assert not bad, "\n".join(bad)
+
+
 def test_the_control_law_never_imports_its_design_tools():
     for path in _modules("controller"):
         for line, name in _imports(path):
@@ -84,7 +98,8 @@ def test_relative_imports_resolve_as_the_package_sees_them():
     assert "comanip.plant.arm" in names and "comanip.controller.estimator" in names
 
 
-ORCHESTRATOR_LEVELS = ("cli", "sweep", "hil", "cosim", "system")  # each may import those after it, never those before
+# each may import those after it, never those before
+ORCHESTRATOR_LEVELS = ("cli", "sweep", "scenario", "hil", "cosim", "system")
 
 
 def _orchestrator_package(name):

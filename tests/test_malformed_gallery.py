@@ -337,7 +337,7 @@ def test_fmu_case(case, fmus, unzipped, hil_target):
         with pytest.raises(FMICallException) as info:
             host.call(*calls[-1])
         assert getattr(info.value, "status", None) == 3, f"{info.value} (want fmi2Error, not fmi2Fatal/fmi2Discard)"
-        errors = [text for _, status, text in host.messages[n_messages:] if status == 3]
+        errors = [text for _, status, text, _ in host.messages[n_messages:] if status == 3]
         assert errors and all(text.startswith("careless: ") for text in errors), host.messages
         assert any(case.words in text for text in errors), errors
         after = {n: host.value(n) for n in case.unchanged}

@@ -146,7 +146,13 @@ def test_spec_names_are_checked_against_the_systems_fmus_before_any_worker_start
     cases = [
         ('[[axis]]\nname = "Plant.mass"\nvalues = [1.0]\n', "the system has no parameter Plant.mass (parameters of "
                                                             "Plant: "),
-        ('[[axis]]\nname = "Plant.m_final"\nvalues = [5.0, -1.0]\n', "Plant.m_final = -1.0 is outside the FMU's range"),
+        ('[[axis]]\nname = "Plant.m_final"\nvalues = [5.0, -1.0]\n', "axis point 1: Plant.m_final = -1 is out of "
+                                                                  "range: allowed >= 0"),
+        # the same checks as comanip run --set (scenario.values.check_value): a type, an Integer
+        ('[fixed]\n"Plant.l1" = "abc"\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0]\n',
+         "[fixed]: Plant.l1 is a Real, not a String ('abc')"),
+        ('[fixed]\n"Plant.substeps" = 2.5\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0]\n',
+         "[fixed]: Plant.substeps = 2.5: must be an integer"),
         ('[[axis]]\nname = "Controller.delay_steps"\nvalues = [0, 0.5]\n', "Controller.delay_steps is an Integer"),
         ('[fixed]\n"Robot.x" = 1\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0]\n', "components: Controller, "
                                                                                      "Human, Plant"),

@@ -259,8 +259,9 @@ def test_sigterm_stops_the_sweep_its_cluster_and_keeps_the_journal(tmp_path, spa
     _wait_for(lambda: _journal_rows(journal) >= 2, 180, "2 points in the journal")
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=90)
-    assert proc.returncode == 130, err
-    assert "interrupted; the points finished so far are in" in err and "--resume" in err and "Traceback" not in err
+    assert proc.returncode == 143, err  # one rule in every command: SIGTERM 143, Ctrl-C 130
+    assert "interrupted by SIGTERM; the points finished so far are in" in err and "--resume" in err
+    assert "Traceback" not in err
     assert _journal_rows(journal) == 2 and not table.exists()
     _wait_for(lambda: _group_gone(proc.pid), 60, "the local cluster's processes to end")
 

@@ -8,33 +8,34 @@
 * :mod:`.delays` -- LMI gains lowered to the largest rho stable for several host delays at once;
 * :mod:`.cycle` -- choosing T and T0, Psi of eq. 31, with a warning for every rule broken.
 
-cvxpy and matplotlib are imported only inside the functions that need them.
+cvxpy and matplotlib are imported only inside the functions that need them, and each module only when
+one of its names is first used (``design.jsonable`` alone needs numpy).
 """
 
-from .cycle import CycleResult, cycle_check
-from .delays import DelaySynthesisResult, stable_for_delays, synthesize_for_delays
-from .lmi import (
-    AnalysisResult,
-    DesignInfeasible,
-    SolverFailed,
-    SynthesisResult,
-    alpha_range,
-    analyze,
-    error_dynamics_matrix,
-    lmi_residual,
-    synthesize,
-    vertex_matrices,
-)
-from .sampling import (
-    SamplingResult,
-    cartesian_arm_inertia,
-    loop_matrix,
-    plot_spectral_radius,
-    sample_analysis,
-    spectral_radius,
-    spectral_radius_grid,
-)
-from .settling import settling_time_5pct, step_error
+import importlib
+
+# name -> its module: imported when first used, so that ``design.jsonable`` (metrics.json) costs no scipy/cvxpy
+_WHERE = {
+    "CycleResult": "cycle", "cycle_check": "cycle",
+    "DelaySynthesisResult": "delays", "stable_for_delays": "delays", "synthesize_for_delays": "delays",
+    "AnalysisResult": "lmi", "DesignInfeasible": "lmi", "SolverFailed": "lmi", "SynthesisResult": "lmi",
+    "alpha_range": "lmi", "analyze": "lmi", "error_dynamics_matrix": "lmi", "lmi_residual": "lmi",
+    "synthesize": "lmi", "vertex_matrices": "lmi",
+    "SamplingResult": "sampling", "cartesian_arm_inertia": "sampling", "loop_matrix": "sampling",
+    "plot_spectral_radius": "sampling", "sample_analysis": "sampling", "spectral_radius": "sampling",
+    "spectral_radius_grid": "sampling",
+    "settling_time_5pct": "settling", "step_error": "settling",
+}
+
+
+def __getattr__(name):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "AnalysisResult",

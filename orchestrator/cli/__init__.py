@@ -11,6 +11,7 @@ on stderr and exit status 2, never a traceback; Ctrl-C and SIGTERM exit with
 
 import argparse
 import importlib
+import signal
 import sys
 
 from .errors import Interrupted, OneLineParser, UserError
@@ -52,8 +53,27 @@ def build_parser():
     return parser
 
 
+def _terminate(signum, frame):
+    raise Interrupted(signum)
+
+
 def main(argv=None):
+    """The ``comanip`` command; returns its exit status.  One signal rule for every command: Ctrl-C exits 130,
+    SIGTERM 143 (a command that must stop at a safe point installs its own handlers, ``stops.StopRequests``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    previous = None
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread (a test calling main in a thread)
+        pass
+    try:
+        return _main(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv):
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = argv

@@ -1,21 +1,11 @@
-"""Errors and manners shared by the command-line modules."""
+"""Errors and manners shared by the command-line modules (the errors themselves: ``orchestrator.errors``)."""
 
 import argparse
 import sys
 
+from ..errors import Interrupted, UserError
+
 __all__ = ["UserError", "Interrupted", "OneLineParser", "HelpFormatter", "WrapFormatter", "busy"]
-
-
-class UserError(Exception):
-    """An error the user caused: printed as one line, exit status 2."""
-
-
-class Interrupted(KeyboardInterrupt):
-    """Ctrl-C (SIGINT) or SIGTERM: the command stops cleanly; exit status 128 + the signal's number."""
-
-    def __init__(self, signum=2, message=None):
-        super().__init__(message or "interrupted")
-        self.signum = signum
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):

@@ -173,8 +173,9 @@ def run(args):
     from fmpy import read_model_description
 
     from ..cosim.master import SimulationError, resolve_fmu
-    from .plan import _system_values
-    from .run import _say_building, load_system
+    from ..scenario.plan import system_settings
+    from ..scenario.system import open_system
+    from .run import _say_building
 
     target = args.target
     items = []  # (component or None, path, system values, connected inputs)
@@ -187,7 +188,8 @@ def run(args):
         items.append((None, Path(target), None, ()))
         descriptions = _describe(items, read_model_description, show)
     else:
-        with load_system(args.ssp, False) as (system, ssd_shown, show):
+        with open_system(args.ssp) as opened:
+            system, ssd_shown, show = opened.system, opened.shown, opened.show
             names = list(system.components)
             if target is not None:
                 if target not in system.components:
@@ -200,8 +202,8 @@ def run(args):
                     path = resolve_fmu(system, system.components[name])
                 except SimulationError as exc:
                     raise UserError(show(str(exc))) from None
-                values = {k.partition(".")[2]: vs for k, vs in _system_values(system, ssd_shown, show).items()
-                          if k.partition(".")[0] == name}
+                values = {k.partition(".")[2]: (s.value, s.source)
+                          for k, s in system_settings(system, ssd_shown, show).items() if k.partition(".")[0] == name}
                 connected = {c.end_connector for c in system.connections if c.end_element == name}
                 items.append((name, Path(path), values, connected))
             descriptions = _describe(items, read_model_description, show)

@@ -25,21 +25,20 @@ stderr (an option, a file, a parameter value, also one an FMU refuses at initial
 folder or disk that cannot be written); 130 Ctrl-C and 143 SIGTERM, partial results kept.
 """
 
-import contextlib
 import math
 import os
-import re
 import sys
-import tempfile
 from pathlib import Path
 
-from .. import SSP_DIR
+from ..errors import PARAMETER, SimulationError
+from ..scenario import RunRequest, make_plan, open_system
+from ..scenario.plan import check_request
+from ..scenario.run import cycle_settings, master_options
 from .errors import HelpFormatter, Interrupted, UserError, busy
 from .outputs import OutputFolder, partial_name
-from .plan import MODES, check_time_options, make_plan, parse_assignment
 from .stops import StopRequests
 
-__all__ = ["add_parser", "parse_assignment", "Progress", "MODES"]
+__all__ = ["add_parser", "Progress", "request_of"]
 
 
 def add_parser(sub, name, help_text):
@@ -118,71 +117,6 @@ class Progress:
 # ------------------------------------------------------------------------------- the system
 
 
-def _archive_paths(archive):
-    """A function mapping the temporary folder an archive is opened in, in a message, to 'archive!'."""
-    roots = {tempfile.gettempdir(), os.path.realpath(tempfile.gettempdir())}
-    pattern = re.compile("|".join(re.escape(r) for r in roots) + r"/comanip_ssp_[A-Za-z0-9_]+")
-    return lambda text: pattern.sub(lambda m: f"{archive}!", text)
-
-
-def _extracted_fmus(show):
-    """Map the folders FMUs were extracted to (master, per process) in a message to 'the FMU!'."""
-    from ..cosim import master
-
-    def sub(text):
-        for (real, _, _), folder in list(getattr(master, "_EXTRACTED", {}).items()):
-            folder = str(folder)
-            if folder in text:
-                text = text.replace(folder, f"{show(str(real))}!")
-        return text
-
-    return sub
-
-
-@contextlib.contextmanager
-def load_system(ssp=None, hil=False):
-    """Yield (system, the system file as messages name it, show): ``show`` maps temporary paths in a message.
-
-    ssp: an .ssp archive or .ssd file (default ssp/comanip.ssd); hil: ssp/comanip-hil.ssd.  An archive is
-    opened in a temporary folder, removed when the context ends.
-    """
-    from ..system.ssd import SSPError, read_ssd
-
-    if hil and ssp is not None:
-        raise UserError("--hil runs ssp/comanip-hil.ssd: do not give --ssp too")
-    option = "--ssp" if ssp is not None else "system"
-    path = Path(SSP_DIR / "comanip-hil.ssd" if hil else ssp or SSP_DIR / "comanip.ssd")
-    if not path.exists():
-        raise UserError(f"{option} {path}: no such file")
-    if not path.is_file():
-        from ..system.xmlsafe import file_kind
-
-        raise UserError(f"{option} {path}: {file_kind(path.stat().st_mode)}, not a regular file")
-    if path.suffix.lower() == ".ssp":
-        from ..system.archive import open_ssp
-
-        in_archive = _archive_paths(path)
-        cm = open_ssp(path)
-        try:
-            system = cm.__enter__()
-        except SSPError as exc:
-            raise UserError(in_archive(str(exc))) from None
-        fmus = _extracted_fmus(in_archive)
-        try:
-            yield system, in_archive(str(system.ssd_path)), lambda text: in_archive(fmus(text))
-        except BaseException:
-            if not cm.__exit__(*sys.exc_info()):
-                raise
-        else:
-            cm.__exit__(None, None, None)
-        return
-    try:
-        system = read_ssd(path)
-    except SSPError as exc:
-        raise UserError(str(exc)) from None
-    yield system, str(path), _extracted_fmus(lambda text: text)
-
-
 def _say_building(system):
     """On a terminal, say that comanip's FMUs are about to be built (a few seconds) when they are missing or stale."""
     if not sys.stderr.isatty():
@@ -205,15 +139,22 @@ def _say_building(system):
 # ------------------------------------------------------------------------------- the run
 
 
-def run(args):
-    check_time_options(args)
-    check_real_time_options(args)
+def request_of(args):
+    """The library's RunRequest of ``comanip run``'s options."""
     pairs = []
     for given in args.start_values:  # fmpy's form: --start-values NAME VALUE [NAME VALUE ...]
         if len(given) % 2:
             raise UserError(f"--start-values {' '.join(given)}: expected pairs NAME VALUE")
         pairs += list(zip(given[::2], given[1::2]))
-    args.start_values = pairs
+    return RunRequest(mode=args.mode, stop_time=args.stop_time, step=args.step, scheme=args.scheme,
+                      ssv=list(args.ssv), start_values=pairs, set=list(args.set), output_every=args.output_every,
+                      output_interval=args.output_interval, output_file=args.output_file)
+
+
+def run(args):
+    request = request_of(args)
+    check_request(request)
+    check_real_time_options(args)
     if args.output_file is not None:
         out_dir = args.output_file.parent
         if args.out is not None and Path(os.path.abspath(args.out)) != Path(os.path.abspath(out_dir)):
@@ -223,9 +164,10 @@ def run(args):
     else:
         out = OutputFolder(args.out if args.out is not None else Path("results"))
     out.check()
-    with StopRequests() as stops, load_system(args.ssp, args.hil) as (system, ssd_shown, show):
+    with StopRequests() as stops, open_system(args.ssp, hil=args.hil) as opened:
+        show, ssd_shown = opened.show, opened.shown
         try:
-            plan = make_plan(args, system, ssd_shown, show, on_build=_say_building)
+            plan = make_plan(request, opened, on_build=_say_building)
         except UserError as exc:
             raise UserError(show(str(exc))) from None
         stops.check()
@@ -292,17 +234,7 @@ class Session:
 
     def cycle_settings(self, mode):
         """(T, T0, Phi, F_max) applied in ``mode``: the controller's cycle [s], Phi, the human's saturation [N]."""
-        from comanip.controller.parameters import CONTROLLER_PARAMETERS as C
-        from comanip.plant.parameters import HUMAN_PARAMETERS as H
-
-        applied = self.applied.get(mode, {})
-
-        def value(key, default):
-            v = applied.get(key, {}).get("value")
-            return v if isinstance(v, (int, float)) and not isinstance(v, bool) else default
-
-        return (value("Controller.T", C["T"][0]), value("Controller.T0", C["T0"][0]),
-                value("Controller.Phi", C["Phi"][0]), value("Human.F_max", H["F_max"][0]))
+        return cycle_settings({k: a["value"] for k, a in self.applied.get(mode, {}).items()})
 
     # ------------------------------------------------------------------ running
     def execute(self):
@@ -320,14 +252,12 @@ class Session:
         return 0
 
     def run_mode(self, mode):
-        from ..cosim.master import CoSimulation, MasterOptions, SimulationError
+        from ..cosim.master import CoSimulation
         from ..cosim.metrics import mode_metrics
 
         plan, args = self.plan, self.args
-        options = MasterOptions(step_size=plan.step, stop_time=plan.stop, start_time=plan.start, scheme=plan.scheme,
-                                output_interval=plan.every, real_time=args.real_time, progress=Progress(mode),
-                                parameters=plan.parameters(mode), late_budget=args.late_budget, cpu=args.cpu,
-                                rt_priority=args.rt_priority)
+        options = master_options(plan, mode, real_time=args.real_time, progress=Progress(mode),
+                                 late_budget=args.late_budget, cpu=args.cpu, rt_priority=args.rt_priority)
         busy(f"{mode}: loading the FMUs ...")
         try:
             with self.stops.shielded():
@@ -368,20 +298,16 @@ class Session:
 
     def setup_failure(self, mode, exc):
         """The one line for an FMU set-up that failed: a refused parameter names where its value came from."""
-        text = str(exc)
-        m = re.match(r"(\w+): (fmi2\w+) failed: (.*)$", text, re.S)
-        if m:
-            comp, detail = m.group(1), m.group(3)
-            detail = detail[len(comp) + 2:] if detail.startswith(f"{comp}: ") else detail
-            pm = re.search(r"\bparameter (\w+) = ", detail)
-            fmu = self.plan.fmus.get(comp)
-            if pm and fmu is not None:
-                key = f"{comp}.{pm.group(1)}"
-                s = self.plan.settings.get(key)
-                where = s.source if s is not None and s.user else self.plan.setting_of(key)
-                return self.show(f"{where}: {detail} (refused by {fmu.shown} at initialisation)")
+        fmu = self.plan.fmus.get(exc.component)
+        if exc.kind == PARAMETER and exc.parameter and exc.call and fmu is not None:
+            key = f"{exc.component}.{exc.parameter}"
+            s = self.plan.settings.get(key)
+            where = s.source if s is not None and s.user else self.plan.setting_of(key)
+            detail = str(exc).split(" failed: ", 1)[-1]
+            detail = detail.removeprefix(f"{exc.component}: ")
+            return self.show(f"{where}: {detail} (refused by {fmu.shown} at initialisation)")
         prefix = f"{mode}: " if len(self.plan.modes) > 1 else ""
-        return self.show(prefix + text)
+        return self.show(prefix + str(exc))
 
     def stopped_early(self, mode, exc):
         """A run that failed or was interrupted: what was simulated as <mode>.partial.csv, said in metrics.json."""

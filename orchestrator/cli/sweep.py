@@ -107,14 +107,15 @@ def _sweep(args):
     except SweepError as exc:
         print(f"comanip sweep: error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (errors.Interrupted with its signal)
         from ..sweep.table import paths_for
 
         journal = paths_for(table)[1]
-        print(f"comanip sweep: interrupted; the points finished so far are in {journal}: "
-              f"'comanip sweep {args.spec} --resume"
+        signum = getattr(exc, "signum", 2)
+        print(f"comanip sweep: interrupted by {'SIGTERM' if signum == 15 else 'SIGINT'}; the points finished so far "
+              f"are in {journal}: 'comanip sweep {args.spec} --resume"
               + (f" --out {table}" if args.out else "") + "' computes the rest", file=sys.stderr)
-        return 130
+        return 128 + signum
     s = summary
     extra = ""
     if s["todo"]:

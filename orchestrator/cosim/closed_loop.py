@@ -51,7 +51,9 @@ def simulate_closed_loop(
     than the scheme does (a host with more delay; docs/design.md, "Host delay").
     Controller.delay_steps defaults to the loop's delay: 0 (Gauss-Seidel) or 1
     (Jacobi), plus extra_delay.
-    Returns a Result with a row every ``output_interval`` steps and the last one.
+    Returns a Result with a row every ``output_interval`` steps and the last one.  A fault of the loop
+    (an ArithmeticError: ControllerFault, PlantDiverged, SingularJacobianError, each with its ``fault``)
+    is raised with ``time`` [s] set to the step's time.
     """
     p = split_parameters(parameters)
     if mode is not None:
@@ -82,21 +84,26 @@ def simulate_closed_loop(
     if scheme not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"scheme must be 'gauss-seidel' or 'jacobi', not {scheme!r}")
     in_flight = [con] * extra_delay  # the controller's outputs not yet applied (oldest first)
-    for k in range(n):
-        t = k * h
-        po = plant_out(t_mass)
-        new_hum = human.step(t, po[4], po[5])
-        new_con = ctrl.step(t, po[0], po[1], po[2], po[3])
-        if extra_delay:
-            in_flight.append(new_con)
-            new_con = in_flight.pop(0)
-        if not jacobi:
-            hum, con = new_hum, new_con
-        if k % output_interval == 0:
-            rows.append((t,) + po + hum + con)
-        plant.step(t, h, con[0], con[1], hum[0], hum[1])
-        t_mass = t + h
-        if jacobi:
-            hum, con = new_hum, new_con
+    t = 0.0
+    try:
+        for k in range(n):
+            t = k * h
+            po = plant_out(t_mass)
+            new_hum = human.step(t, po[4], po[5])
+            new_con = ctrl.step(t, po[0], po[1], po[2], po[3])
+            if extra_delay:
+                in_flight.append(new_con)
+                new_con = in_flight.pop(0)
+            if not jacobi:
+                hum, con = new_hum, new_con
+            if k % output_interval == 0:
+                rows.append((t,) + po + hum + con)
+            plant.step(t, h, con[0], con[1], hum[0], hum[1])
+            t_mass = t + h
+            if jacobi:
+                hum, con = new_hum, new_con
+    except ArithmeticError as exc:  # a fault of the loop (its ``fault``): when it happened [s], for the caller
+        exc.time = t
+        raise
     rows.append((n * h,) + plant_out(t_mass) + hum + con)
     return Result(column_names(), np.array(rows, dtype=float), {"scheme": scheme, "steps": n, "h": h})

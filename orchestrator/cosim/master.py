@@ -25,9 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import INTERRUPTED, PARAMETER, SETUP, SimulationError
 from ..system.rules import arrow, connection_problems
 from ..system.ssd import Connector
 from .engine import compile_loop
+from .fmu_messages import FmuMessage, failure
 from .realtime import RealTime
 from .results import Result
 
@@ -37,14 +39,6 @@ except ImportError:  # pragma: no cover - fmpy is a dependency
     FMICallException = Exception
 
 __all__ = ["CoSimulation", "SimulationError", "MasterOptions", "resolve_fmu", "fmi2_callbacks", "DELAY_PARAMETER"]
-
-
-class SimulationError(RuntimeError):
-    """An FMU failed or the run was interrupted; ``result`` holds what was simulated."""
-
-    def __init__(self, message, result=None):
-        super().__init__(message)
-        self.result = result
 
 
 @dataclass
@@ -69,7 +63,8 @@ def resolve_fmu(system, comp):
     path = find_fmu(system.base_dir, comp.source)
     if path is None:
         looked = Path(system.base_dir or ".") / comp.source
-        raise SimulationError(f"component {comp.name}: FMU {comp.source!r} not found (looked for {looked})")
+        raise SimulationError(f"component {comp.name}: FMU {comp.source!r} not found (looked for {looked})",
+                              kind=SETUP, component=comp.name)
     return path
 
 
@@ -91,11 +86,11 @@ def _dispatch(env, instance, status, category, message):
     sink = _LOG_SINKS.get(env or 0)
     text = message.decode("utf-8", "replace") if message else ""
     if sink is not None:
-        sink[1].append((sink[0], status, text))
+        sink[1].append(FmuMessage(sink[0], status, text, category.decode("utf-8", "replace") if category else ""))
 
 
 def fmi2_callbacks(name, log):
-    """fmi2CallbackFunctions whose log messages land in ``log`` as (component, status, text).
+    """fmi2CallbackFunctions whose log messages land in ``log`` as ``FmuMessage(component, status, text, category)``.
 
     Through the process's one logger (above): use these for any FMU this process
     instantiates with fmpy, whose default callbacks can leave that logger dangling.
@@ -155,7 +150,8 @@ class _Instance:
         self.name = name
         self.md = read_model_description(str(fmu_path))
         if self.md.coSimulation is None:
-            raise SimulationError(f"component {name}: {fmu_path} is not a co-simulation FMU")
+            raise SimulationError(f"component {name}: {fmu_path} is not a co-simulation FMU", kind=SETUP,
+                                  component=name)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.unzipdir = _extracted(fmu_path)
         self.messages = log
@@ -176,7 +172,8 @@ class _Instance:
     def variable(self, name, where):
         v = self.variables.get(name)
         if v is None:
-            raise SimulationError(f"{where}: component {self.name} has no variable {name!r}")
+            raise SimulationError(f"{where}: component {self.name} has no variable {name!r}", kind=PARAMETER,
+                                  component=self.name, parameter=name)
         return v
 
     def freeze(self, outputs=None, offset=0):
@@ -201,8 +198,12 @@ class _Instance:
 
     def set_parameter(self, name, value, where):
         v = self.variable(name, where)
+
+        def refused(text):
+            return SimulationError(f"{where}: {text}", kind=PARAMETER, component=self.name, parameter=name)
+
         if v.causality not in ("parameter", "input") or v.variability == "constant":
-            raise SimulationError(f"{where}: {self.name}.{name} is a {v.causality}, not a parameter")
+            raise refused(f"{self.name}.{name} is a {v.causality}, not a parameter")
         try:
             if v.type == "Real":
                 self.fmu.setReal([v.valueReference], [float(value)])
@@ -217,11 +218,11 @@ class _Instance:
                     raise ValueError
                 self.fmu.setString([v.valueReference], [value])
             else:
-                raise SimulationError(f"{where}: {self.name}.{name} has unsupported type {v.type}")
+                raise refused(f"{self.name}.{name} has unsupported type {v.type}")
         except (TypeError, ValueError):
-            raise SimulationError(f"{where}: {self.name}.{name} = {value!r} is not a valid {v.type}") from None
+            raise refused(f"{self.name}.{name} = {value!r} is not a valid {v.type}") from None
         except FMICallException as exc:
-            raise SimulationError(f"{where}: the FMU refused {self.name}.{name} = {value!r} ({exc})") from None
+            raise refused(f"the FMU refused {self.name}.{name} = {value!r} ({exc})") from None
 
 
 def _runs(plan):
@@ -248,11 +249,6 @@ def _raw(function):
     return f
 
 
-def _at(t):
-    """`` at t = ... s`` for a message about a call at time t; nothing for one during initialisation (None)."""
-    return "" if t is None else f" at t = {t:.6g} s"
-
-
 class CoSimulation:
     """Load a System's FMUs, co-simulate, free.  Use as a context manager or call ``close``."""
 
@@ -273,15 +269,15 @@ class CoSimulation:
         sysm, opt = self.system, self.options
         self.h = opt.step_size or sysm.step_size
         if not self.h or self.h <= 0:
-            raise SimulationError("no macro step: the system has no step size and none was given")
+            raise SimulationError("no macro step: the system has no step size and none was given", kind=SETUP)
         self.t0 = opt.start_time if opt.start_time is not None else (sysm.start_time or 0.0)
         stop = opt.stop_time if opt.stop_time is not None else sysm.stop_time
         if stop is None or stop <= self.t0:
-            raise SimulationError(f"stop time {stop!r} must be after the start time {self.t0!r}")
+            raise SimulationError(f"stop time {stop!r} must be after the start time {self.t0!r}", kind=SETUP)
         self.n_steps = int(round((stop - self.t0) / self.h))
         self.scheme = opt.scheme or sysm.scheme or "gauss-seidel"
         if self.scheme not in ("gauss-seidel", "jacobi"):
-            raise SimulationError(f"scheme {self.scheme!r}: gauss-seidel or jacobi")
+            raise SimulationError(f"scheme {self.scheme!r}: gauss-seidel or jacobi", kind=SETUP)
         order = sysm.order or list(sysm.components)
         for name in order:
             comp = sysm.components[name]
@@ -291,7 +287,8 @@ class CoSimulation:
             except SimulationError:
                 raise
             except Exception as exc:  # fmpy: unreadable model description, missing binary, failed instantiate
-                raise SimulationError(f"component {name}: cannot load {path}: {exc}") from None
+                raise SimulationError(f"component {name}: cannot load {path}: {exc}", kind=SETUP,
+                                      component=name) from None
         self.order = [self.instances[n] for n in order]
         self._plan_connections()
         self._allocate()
@@ -319,7 +316,7 @@ class CoSimulation:
             return None if v is None else Connector(v.name, v.causality, v.type, v.unit)
 
         for i, c, problem in connection_problems(self.system, connector):
-            raise SimulationError(f"connection {i} ({arrow(c)}): {problem}")
+            raise SimulationError(f"connection {i} ({arrow(c)}): {problem}", kind=SETUP)
         for c in self.system.connections:
             dst = self.instances[c.end_element]
             dst.inputs.setdefault(dst.variables[c.end_connector].type, []).append(c.end_connector)
@@ -392,14 +389,15 @@ class CoSimulation:
             comp, _, name = key.partition(".")
             if comp not in self.instances or not name:
                 raise SimulationError(f"parameter {key!r}: no component {comp!r} "
-                                      f"(components: {', '.join(self.instances)})")
+                                      f"(components: {', '.join(self.instances)})", kind=PARAMETER, parameter=key)
             per.setdefault(comp, []).append((name, value))
         for inst in self.order:
             try:
                 inst.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + self.n_steps * self.h)
                 inst.fmu.enterInitializationMode()
             except FMICallException as exc:
-                raise SimulationError(self._failure(inst, "setting up the experiment", exc)) from None
+                raise self._failure(inst, "fmi2SetupExperiment/fmi2EnterInitializationMode", exc.status,
+                                    cause=exc) from None
             for name, value in per.get(inst.name, []):
                 inst.set_parameter(name, value, f"parameter {inst.name}.{name}")
         # exchange start values so inputs are consistent, then leave initialisation
@@ -412,15 +410,14 @@ class CoSimulation:
             try:
                 inst.fmu.exitInitializationMode()
             except Exception as exc:
-                raise SimulationError(self._failure(inst, "fmi2ExitInitializationMode", exc)) from None
+                raise self._failure(inst, "fmi2ExitInitializationMode", getattr(exc, "status", None),
+                                    cause=exc) from None
             get_outputs(None)
 
     # --------------------------------------------------------------- stepping
-    def _failure(self, inst, what, status):
-        msgs = [m for (n, s, m) in self.log if n == inst.name and s >= 3] or [m for (n, s, m) in self.log
-                                                                              if n == inst.name]
-        detail = msgs[-1] if msgs else f"status {status}"
-        return f"{inst.name}: {what} failed: {detail}"
+    def _failure(self, inst, call, status, t=None, cause=None):
+        """The SimulationError of a failed FMI call (``fmu_messages.failure``: its fields from the FMU's message)."""
+        return failure(inst.name, call, status, self.log, t, cause)
 
     def _setter(self, inst):
         """A closure ``set_inputs(t)``: each input from its source's output, one fmi2Set<Type> per value type.
@@ -450,7 +447,7 @@ class CoSimulation:
                         vals[di] = v if factor is None else v * factor + offset
                 st = c_set(comp, vr, n, vals)
                 if st > 1:
-                    raise SimulationError(failure(inst, f"fmi2Set{kind}{_at(t)}", st))
+                    raise failure(inst, f"fmi2Set{kind}", st, t)
 
         return set_inputs
 
@@ -465,7 +462,7 @@ class CoSimulation:
             for c_get, vr, n, vals, kind in gets:
                 st = c_get(comp, vr, n, vals)
                 if st > 1:
-                    raise SimulationError(failure(inst, f"fmi2Get{kind}{_at(t)}", st))
+                    raise failure(inst, f"fmi2Get{kind}", st, t)
 
         return get_outputs
 
@@ -483,7 +480,7 @@ class CoSimulation:
             set_inputs(t)
             st = do_step(comp, c_double(t), c_h if h == c_h.value else c_double(h), 1)
             if st > 1:
-                raise SimulationError(failure(inst, f"fmi2DoStep at t = {t:.6g} s", st))
+                raise failure(inst, "fmi2DoStep", st, t)
             if get_outputs is not None:
                 get_outputs(t)
 
@@ -518,7 +515,7 @@ class CoSimulation:
         gc_was_enabled = gc.isenabled()
         gc.collect()
         gc.disable()  # the loop makes no cycles; a collection in the middle of it is jitter
-        error = interrupted = None
+        error = interrupted = failed = None
         start = time.perf_counter()
         try:
             if rt is not None:
@@ -539,8 +536,9 @@ class CoSimulation:
             by = " by SIGTERM" if interrupted == "SIGTERM" else ""
             error = f"interrupted{by} at t = {t0 + k * h:.6g} s (step {k} of {n})"
         elif where is not None:
-            inst = self.instances[where.split()[0]]
-            error = self._failure(inst, f"{where.split(' ', 1)[1]} at t = {t0 + k * h:.6g} s", status)
+            component, call = where.split(" ", 1)
+            failed = self._failure(self.instances[component], call, status, t0 + k * h)
+            error = str(failed)
         rows = (rec - base) // stride
         if self.contiguous:
             ctypes.memmove(base + rows * stride, self.outputs, ctypes.sizeof(self.outputs))
@@ -562,7 +560,10 @@ class CoSimulation:
             info["error"] = error
             info["interrupted"] = interrupted is not None
             info["signal"] = interrupted
-            raise SimulationError(error, result)
+            if failed is not None:
+                failed.result = result
+                raise failed
+            raise SimulationError(error, result, kind=INTERRUPTED, time=t0 + k * h)
         if self.options.progress is not None:
             self.options.progress(n, n)
         return result

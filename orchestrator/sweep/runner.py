@@ -28,7 +28,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import SSP_DIR
 from .spec import MODES, SpecError
 from .table import Journal, TableError, flatten_row, paths_for, read_journal, read_table, write_table
 
@@ -72,126 +71,60 @@ class Plan:
     payload: bytes = None
 
 
-def _system_context(path):
-    from ..system.ssd import SSPError, read_ssd
-
-    path = Path(path)
-    if not path.exists():
-        raise SpecError(f"{path}: no such file")
-    if path.suffix == ".ssp":
-        from contextlib import contextmanager
-
-        from ..system.archive import open_ssp
-
-        @contextmanager
-        def opened():
-            try:
-                cm = open_ssp(path)
-                system = cm.__enter__()
-            except SSPError as exc:
-                raise SpecError(str(exc)) from None
-            try:
-                yield system
-            finally:
-                cm.__exit__(None, None, None)
-
-        return opened()
-    try:
-        system = read_ssd(path)
-    except SSPError as exc:
-        raise SpecError(str(exc)) from None
-    from contextlib import nullcontext
-
-    return nullcontext(system)
-
-
-def _descriptions(system):
+def _parameters(fmus):
     """{'Component.name': fmpy ScalarVariable} of every parameter of the system's FMUs."""
-    from fmpy import read_model_description
-
-    from ..cosim.master import SimulationError, resolve_fmu
-
-    out = {}
-    for name, comp in system.components.items():
-        try:
-            md = read_model_description(str(resolve_fmu(system, comp)))
-        except SimulationError as exc:
-            raise SpecError(str(exc)) from None
-        for v in md.modelVariables:
-            if v.causality == "parameter":
-                out[f"{name}.{v.name}"] = v
-    return out
-
-
-def _start_value(v):
-    if v.start is None:
-        return None
-    try:
-        return int(v.start) if v.type == "Integer" else float(v.start) if v.type == "Real" else v.start
-    except ValueError:
-        return None
-
-
-def _check_range(key, value, var, where):
-    for bound, ok in ((var.min, lambda b: value >= b), (var.max, lambda b: value <= b)):
-        if bound is None or isinstance(value, (str, bool)):
-            continue
-        if not ok(float(bound)):
-            side = "min" if bound is var.min else "max"
-            raise SpecError(f"{where}: {key} = {value!r} is outside the FMU's range "
-                            f"[{var.min if var.min is not None else '-inf'}, "
-                            f"{var.max if var.max is not None else 'inf'}] ({side} {bound})")
+    return {f"{comp}.{v.name}": v for comp, fmu in fmus.items() for v in fmu.md.modelVariables
+            if v.causality == "parameter"}
 
 
 def prepare(spec, options):
-    """The Plan of a spec: every point's task and inputs; SpecError for anything wrong in the spec."""
-    from ..system.ssd import SSPError
-    from ..system.ssv import SSVError, read_ssv
+    """The Plan of a spec: every point's task and inputs; a UserError (SpecError) for anything wrong in it.
+
+    The system, the precedence of values and every check of a value are the library's
+    (``scenario``), as for ``comanip run``: the system's values, the spec's SSV files, ``--ssv``,
+    ``[fixed]``, then each point's axes; each checked against its FMU before any worker starts.
+    """
+    from ..scenario.plan import experiment, resolve_settings, ssv_settings, system_settings
+    from ..scenario.system import describe_fmus, open_system
+    from ..scenario.values import Setting, check_value, start_value
     from .worker import system_payload
 
-    system_path = options.ssp or spec.system or SSP_DIR / "comanip.ssd"
-    with _system_context(system_path) as system:
+    system_path = options.ssp or spec.system
+    option = "--ssp" if options.ssp else f"{spec.path}: system"
+    with open_system(system_path, option=option) as opened:
+        system, shown = opened.system, opened.shown
+        system_path = system_path or shown
         if options.in_process and set(system.components) != {"Plant", "Human", "Controller"}:
             raise SpecError(f"{system_path}: --in-process runs comanip's own Plant, Human and Controller only "
                             f"(this system has {', '.join(system.components)})")
-        variables = _descriptions(system)
-        # what the points set: the system's parameters, the SSV files', [fixed]'s and the axes'; the FMUs'
-        # start values are only what a scaled axis scales when nothing else gives the parameter (passing
-        # them all would also fix Controller.delay_steps, which the master sets from its scheme)
-        defaults = {k: _start_value(v) for k, v in variables.items() if _start_value(v) is not None}
-        base = dict(system.parameters)
-        for ssv in list(spec.ssv) + list(options.ssv):
-            try:
-                values = read_ssv(ssv)
-            except (OSError, SSVError, SSPError) as exc:
-                raise SpecError(f"{spec.path}: ssv {ssv}: {exc}") from None
-            for key in values:
-                if key not in variables:
-                    raise SpecError(f"{spec.path}: ssv {ssv}: {key} is no parameter of the system")
-            base.update(values)
+        fmus = describe_fmus(system, opened.show)
+        variables = _parameters(fmus)
         integers = {k for k, v in variables.items() if v.type == "Integer"}
         spec.check_against(variables, integers)
-        for key, value in spec.fixed.items():
-            _check_range(key, value, variables[key], f"{spec.path}: [fixed]")
-        base.update(spec.fixed)
-        step = spec.step or system.step_size
-        stop = spec.stop_time or system.stop_time
-        if not step or not stop:
-            raise SpecError(f"{system_path}: no step size or stop time: give step and stop_time in {spec.path}")
+        _, stop, step, _ = experiment(system, shown, spec.stop_time, spec.step, stop_option=f"{spec.path}: stop_time",
+                                      step_option=f"{spec.path}: step")
+        layers = [ssv_settings(system, ssv, f"{spec.path}: ssv") for ssv in spec.ssv]
+        layers += [ssv_settings(system, ssv) for ssv in options.ssv]
+        layers.append({k: Setting(v, f"{spec.path}: [fixed]", True) for k, v in spec.fixed.items()})
+        settings, _ = resolve_settings(system, fmus, shown, layers, step, spec.step is not None,
+                                       system_settings(system, shown, opened.show), f"{spec.path}: step")
+        # a scaled axis scales the value the point would otherwise have: the settings', else the FMU's start value
+        scale_from = {k: start_value(v) for k, v in variables.items() if start_value(v) is not None}
+        scale_from.update((k, s.value) for k, s in settings.items())
+        connected = {(c.end_element, c.end_connector) for c in system.connections}
         derived = [t for a in spec.axes for t in a.targets if t != a.name]
         input_columns = [a.name for a in spec.axes] + [t for t in derived if t not in {a.name for a in spec.axes}]
         tasks, inputs = [], []
+        base = {k: s.value for k, s in settings.items()}
         for i, point in enumerate(spec.points()):
-            settings, assigned = spec.assignments(point, {**defaults, **base})
-            for key, value in assigned.items():
-                if key in integers:
-                    assigned[key] = value = int(round(value))
-                _check_range(key, value, variables[key], f"{spec.path}: axis point {i}")
+            run_settings, assigned = spec.assignments(point, scale_from)
             params = dict(base)
+            for key, value in assigned.items():
+                setting = Setting(value, f"{spec.path}: axis point {i}", True)
+                assigned[key] = params[key] = check_value(key, setting, fmus[key.partition(".")[0]], connected)
             if "Controller" in system.components and "Controller.mode" not in spec.fixed:
-                params["Controller.mode"] = MODES[settings["mode"]]
-            params.update(assigned)
-            tasks.append({"point": i, "params": params, "scheme": settings["scheme"], "stop_time": stop,
+                params["Controller.mode"] = MODES[run_settings["mode"]]
+            tasks.append({"point": i, "params": params, "scheme": run_settings["scheme"], "stop_time": stop,
                           "step": step, "in_process": options.in_process})
             inputs.append({**point, **{t: assigned[t] for t in derived}})
         fingerprint = spec.fingerprint(extra={"in_process": options.in_process, "system": str(system_path),
@@ -294,12 +227,10 @@ def _progress(total, options, stream):
     return tqdm(total=total, unit="pt", file=stream, dynamic_ncols=True, smoothing=0.1)
 
 
-class _Terminate(KeyboardInterrupt):
-    """SIGTERM, handled as Ctrl-C."""
-
-
 def _on_sigterm(signum, frame):
-    raise _Terminate()
+    from ..errors import Interrupted
+
+    raise Interrupted(signum)  # like Ctrl-C; the command exits 128 + 15
 
 
 def _client(options, stream):

@@ -1,6 +1,6 @@
 """The sweep spec (TOML, ``docs/sweep.md``): what to run, the axes, and the points they span.
 
-Standard library only.  ``load_spec(path)`` reads and checks the file's shape
+Standard library only (and comanip's errors).  ``load_spec(path)`` reads and checks the file's shape
 (every error is a ``SpecError``: one line naming the file and the key);
 ``Spec.points()`` lists the points, each a dict {axis name: value}, in a fixed
 order: the grid and list axes' Cartesian product (the first axis slowest),
@@ -17,6 +17,8 @@ import random
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..errors import UserError
+
 __all__ = ["SpecError", "Axis", "Spec", "load_spec", "parse_spec", "SETTING_AXES", "MODES", "SCHEMES",
            "MAX_POINTS"]
 
@@ -31,7 +33,7 @@ SAMPLING_KEYS = {"method", "n", "seed"}
 SAMPLING_METHODS = ("lhs", "random")
 
 
-class SpecError(ValueError):
+class SpecError(UserError):
     """A malformed sweep spec; the message names the file and the key."""
 
 

@@ -12,28 +12,24 @@ keeps them: the master extracts each FMU once per process and content
 metrics of ``cosim.metrics.mode_metrics`` (whatever keys it has), ``status``
 (ok / diverged / failed), ``message``, ``wall_s`` and the worker.  It never
 raises for a point's own failure: a failing point is a row, not a lost task.
+The status comes from the error's fields (``errors.SimulationError.kind``, the
+in-process loop's exceptions' ``fault``), never from its message.
 """
 
 import json
 import math
 import os
 import pickle
-import re
 import shutil
 import signal
 import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["SystemPlugin", "run_point", "system_payload", "classify", "FAULTS_ENV", "DIVERGENCE_MARKERS"]
+__all__ = ["SystemPlugin", "run_point", "system_payload", "status_of", "FAULTS_ENV"]
 
 _SYSTEMS = {}  # digest -> System with its FMUs in this worker's folder
 _STATE = {"points": 0}  # points this process has run (a recycled worker starts again at 0)
-
-# A fault in the loop, not in the set-up: the controller's bounds ("... (estimator diverged)"), the plant's
-# non-finite state, a singular Jacobian.  Messages of comanip's FMUs and of the in-process loop alike.
-DIVERGENCE_MARKERS = ("diverged", "not finite", "non-finite", "singular")
-_AT_T = re.compile(r"at t = ([-+0-9.eE]+) s")
 
 # Fault injection for the tests (JSON): {"crash_once": [point, marker file]} kills the worker process that
 # first runs that point; {"hold": [point, file]} makes that point wait (at most 120 s) until the file exists.
@@ -101,10 +97,11 @@ class SystemPlugin(WorkerPlugin):
             shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def classify(message):
-    """'diverged' if a failure's message tells of a fault in the loop, else 'failed'."""
-    low = message.lower()
-    return "diverged" if any(m in low for m in DIVERGENCE_MARKERS) else "failed"
+def status_of(kind, while_stepping):
+    """A point's status from its error's kind: 'diverged' for a fault in the loop while it stepped, else 'failed'."""
+    from ..errors import DIVERGED, INPUT
+
+    return "diverged" if while_stepping and kind in (DIVERGED, INPUT) else "failed"
 
 
 def _fault_injection(point):
@@ -132,15 +129,6 @@ def _worker_name():
         return get_worker().address
     except Exception:  # not in a Dask worker (a direct call)
         return "local"
-
-
-def _cycle(params):
-    """(T [s], T0 [s], F_max [N]) of a point: its parameters, else the paper's defaults."""
-    from comanip.controller.parameters import CONTROLLER_PARAMETERS as C
-    from comanip.plant.parameters import HUMAN_PARAMETERS as H
-
-    return (params.get("Controller.T", C["T"][0]), params.get("Controller.T0", C["T0"][0]),
-            params.get("Human.F_max", H["F_max"][0]))
 
 
 def _simulate(task, params):
@@ -176,8 +164,8 @@ def run_point(task):
     """
     from comanip.plant.validation import ParameterError
 
-    from ..cosim.master import SimulationError
-    from ..cosim.metrics import mode_metrics
+    from ..errors import SimulationError
+    from ..scenario.run import run_metrics
 
     start = time.perf_counter()
     _fault_injection(task["point"])
@@ -187,25 +175,22 @@ def run_point(task):
     try:
         result = _simulate(task, params)
         row["t_end_s"] = float(result.time[-1])
-        T, T0, F_max = _cycle(params)
-        row["metrics"] = mode_metrics(result, T, T0, F_max)
+        row["metrics"] = run_metrics(result, params)
         if not all(math.isfinite(v) for v in result.data[-1]):
             row["status"], row["message"] = "diverged", "the result is not finite"
     except SimulationError as exc:
-        message = str(exc)
         partial = exc.result
         # a fault while stepping is a diverging loop; one while loading or initialising is a failure
-        row["status"] = classify(message) if partial is not None else "failed"
-        row["message"] = message
+        row["status"] = status_of(exc.kind, exc.call == "fmi2DoStep")
+        row["message"] = str(exc)
         if partial is not None and len(partial):
             row["t_end_s"] = float(partial.time[-1])
     except (ArithmeticError, ParameterError, KeyError, ValueError) as exc:  # the in-process loop's own errors
         message = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
-        row["status"] = classify(message) if isinstance(exc, ArithmeticError) else "failed"
-        row["message"] = f"{message}"
-        m = _AT_T.search(message)
-        if m and row["status"] == "diverged":
-            row["t_end_s"] = float(m.group(1))
+        row["status"] = status_of(getattr(exc, "fault", None), isinstance(exc, ArithmeticError))
+        row["message"] = message
+        if row["status"] == "diverged" and getattr(exc, "time", None) is not None:
+            row["t_end_s"] = exc.time
     except Exception as exc:  # anything else is this point's failure, not the sweep's
         row["status"], row["message"] = "failed", f"{type(exc).__name__}: {exc}"
     row["wall_s"] = time.perf_counter() - start

@@ -1,0 +1,98 @@
+"""Running a plan: one co-simulation per mode through the master, its metrics; the Python API's ``simulate``.
+
+``simulate`` is the main job as a function: the paper scenario (or any system)
+with the caller's changes, every check of ``make_plan`` first, the results and
+metrics.json's numbers back::
+
+    import comanip
+    outcome = comanip.simulate(mode="es", stop_time=2.0, parameters={"Controller.Phi": 2.0})
+    outcome.metrics["es"]["amplification"]      # per-cycle median of mean F_R / mean F_H, x and y
+    outcome.results["es"]["Plant.x"]            # the load's x [m] at every macro step
+
+It raises ``UserError`` (a bad value or file, one line) before anything runs, and
+``SimulationError`` (with ``kind``, ``component``, ``time``, ... and the partial
+``result``) for a run that fails.
+"""
+
+from dataclasses import dataclass, field
+
+from .plan import MODES, RunRequest, make_plan
+from .system import open_system
+
+__all__ = ["Outcome", "simulate", "master_options", "cycle_settings", "run_metrics", "run_mode"]
+
+
+def cycle_settings(values):
+    """(T, T0, Phi, F_max) of a run: the controller's cycle [s], its Phi, the human's saturation [N].
+
+    ``values``: {'Component.name': value} applied (missing or non-numeric: the FMUs' defaults).
+    """
+    from comanip.controller.parameters import CONTROLLER_PARAMETERS as C
+    from comanip.plant.parameters import HUMAN_PARAMETERS as H
+
+    def value(key, default):
+        v = values.get(key)
+        return v if isinstance(v, (int, float)) and not isinstance(v, bool) else default
+
+    return (value("Controller.T", C["T"][0]), value("Controller.T0", C["T0"][0]),
+            value("Controller.Phi", C["Phi"][0]), value("Human.F_max", H["F_max"][0]))
+
+
+def run_metrics(result, values, every_step=True):
+    """metrics.json's numbers of one run (``cosim.metrics.mode_metrics``) with the cycle of ``values``."""
+    from ..cosim.metrics import mode_metrics
+
+    T, T0, _, F_max = cycle_settings(values)
+    return mode_metrics(result, T, T0, F_max, every_step=every_step)
+
+
+def master_options(plan, mode, **runtime):
+    """The master's options for ``mode`` of ``plan``; ``runtime``: progress, real_time, late_budget, cpu, ...."""
+    from ..cosim.master import MasterOptions
+
+    return MasterOptions(step_size=plan.step, stop_time=plan.stop, start_time=plan.start, scheme=plan.scheme,
+                         output_interval=plan.every, parameters=plan.parameters(mode), **runtime)
+
+
+def run_mode(plan, mode, **runtime):
+    """(result, applied) of one mode: the co-simulation through the master, the FMUs freed afterwards."""
+    from ..cosim.master import CoSimulation
+
+    with CoSimulation(plan.system, master_options(plan, mode, **runtime)) as sim:
+        applied = plan.applied(mode, getattr(sim, "applied_delays", {}))
+        return sim.run(), applied
+
+
+@dataclass
+class Outcome:
+    """What ``simulate`` returns: per mode ('es', 'baseline', or 'run'), the result, metrics and values applied."""
+
+    plan: object
+    results: dict = field(default_factory=dict)  # mode -> cosim.results.Result
+    metrics: dict = field(default_factory=dict)  # mode -> metrics.json's numbers
+    applied: dict = field(default_factory=dict)  # mode -> {'C.name': {'value', 'source'}}
+
+
+def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv=(), parameters=None,
+             output_every=None):
+    """Co-simulate a system (default: the paper scenario) and return its ``Outcome``.
+
+    ssp: an .ssp archive or .ssd file; mode: 'es', 'baseline' or 'both'; stop_time, step [s];
+    scheme: 'gauss-seidel' or 'jacobi'; ssv: parameter set files; parameters: {'Component.name':
+    value} over the system's and the files'.  Values are checked as ``comanip run`` checks them.
+    """
+    if mode not in (None, "both", *MODES):
+        from ..errors import UserError
+
+        raise UserError(f"mode {mode!r}: es, baseline or both")
+    request = RunRequest(mode=mode, stop_time=stop_time, step=step, scheme=scheme, ssv=list(ssv),
+                         parameters=dict(parameters or {}), output_every=output_every)
+    with open_system(ssp, option="ssp") as opened:
+        plan = make_plan(request, opened)
+        outcome = Outcome(plan)
+        for m in plan.modes:
+            result, applied = run_mode(plan, m)
+            values = {k: a["value"] for k, a in applied.items()}
+            outcome.results[m], outcome.applied[m] = result, applied
+            outcome.metrics[m] = run_metrics(result, values, every_step=plan.every == 1)
+    return outcome
