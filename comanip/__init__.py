@@ -14,7 +14,7 @@ The main job as a function (``comanip.orchestrator.scenario``)::
 
     import comanip
     outcome = comanip.simulate(mode="es", stop_time=2.0, parameters={"Controller.Phi": 2.0})
-    outcome.metrics["es"]["amplification"]   # x, y: per-cycle median of mean F_R / mean F_H
+    outcome.metrics["es"]["amplification_commanded"]   # x, y: per-cycle median of mean F_R / mean F_H
 
 Importing ``comanip`` imports nothing else (``simulate`` and the errors load on first use): the
 FMUs carry ``comanip.plant`` and ``comanip.controller`` and must not pull in numpy and fmpy.

@@ -10,7 +10,7 @@ from ..plant.validation import require_integer
 from .controller import MAX_DELAY_STEPS, ControllerParams, EstimateScaleController
 
 __all__ = ["CONTROLLER_PARAMETERS", "CONTROLLER_RANGES", "HOST_PARAMETERS", "MAX_P", "DEFAULT_DELAY_STEPS",
-           "controller_params", "make_controller"]
+           "controller_params", "make_controller", "split_parameters"]
 
 MAX_P = 5
 # Jacobi-like hosts (libcosim, ecos, Simulink's FMU block, OMSimulator) apply the output one step
@@ -86,3 +86,14 @@ def controller_params(values=None):
 
 def make_controller(values=None, t_start=0.0):
     return EstimateScaleController(controller_params(values), t_start=t_start)
+
+
+def split_parameters(parameters):
+    """{'Plant.l1': 0.6, ...} -> {'Plant': {'l1': 0.6}, ...}."""
+    out = {"Plant": {}, "Human": {}, "Controller": {}}
+    for key, value in (parameters or {}).items():
+        comp, _, name = key.partition(".")
+        if comp not in out or not name:
+            raise KeyError(f"unknown parameter {key!r}: expected Plant.*, Human.* or Controller.*")
+        out[comp][name] = value
+    return out

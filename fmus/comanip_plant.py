@@ -39,6 +39,7 @@ class ComanipPlant(Fmi2Slave):
         self.q1, self.q2, self.dq1, self.dq2 = self.core.state
         self.x, self.y = self.core.position()
         self.m_load = self.core.mass(t)
+        self.F_load_x, self.F_load_y = self.core.exerted
 
     def step(self, current_time, step_size):
         try:

@@ -3,6 +3,12 @@
 Classical fourth-order Runge-Kutta with ``substeps`` equal internal steps per
 macro step.  The state is (theta1, theta2, theta1', theta2'); the held inputs are
 tau [N m] and F_H [N]; the mass law m(t) is evaluated at each stage's time.
+
+After each step the plant also knows the force its arm exerted on the load over
+that step, from its own true dynamics: the load obeys m(t) x'' = F_arm + F_H, so
+the mean of F_arm over [t, t + h] is m(t + h/2) (x'(t + h) - x'(t)) / h - F_H
+(``exerted``, [N]; exact to O(h^2 m')).  That is the force the person is helped
+by; the controller's F_R is only what it commands in its nominal model.
 """
 
 import math
@@ -43,6 +49,8 @@ class ArmPlant:
     def reset(self):
         self.th1, self.th2 = self.q0
         self.dth1, self.dth2 = self.dq0
+        self.v_tip = self.velocity()  # the load's velocity now [m/s]
+        self.exerted = (0.0, 0.0)  # mean force of the arm on the load over the last step [N] (none yet)
 
     @property
     def state(self):
@@ -72,6 +80,10 @@ class ArmPlant:
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(w1) and math.isfinite(w2)):
             raise PlantDiverged(f"plant state is not finite after the step at t = {t!r} s")
         self.th1, self.th2, self.dth1, self.dth2 = q1, q2, w1, w2
+        vx0, vy0 = self.v_tip
+        self.v_tip = vx1, vy1 = tip_velocity(self.arm, q1, q2, w1, w2)
+        m = self.mass_function(t + 0.5 * h)
+        self.exerted = (m * (vx1 - vx0) / h - fx, m * (vy1 - vy0) / h - fy)  # F_arm = m x'' - F_H, step mean
         return (q1, q2, w1, w2)
 
     def _rk4(self, t, dt, n, q1, q2, w1, w2, tau1, tau2, fx, fy):

@@ -24,6 +24,10 @@ PLANT_OUTPUTS = {
     "x": ("m", "load position, x"),
     "y": ("m", "load position, y"),
     "m_load": ("kg", "true load mass m(t) (ground truth for logging only; no controller may read it)"),
+    "F_load_x": ("N", "force the arm exerted on the load over the last step, x: m(t) x'' - F_H_x from the plant's "
+                      "true dynamics (the force the person feels helped by; ground truth, no controller may read it)"),
+    "F_load_y": ("N", "force the arm exerted on the load over the last step, y: m(t) y'' - F_H_y from the plant's "
+                      "true dynamics (ground truth, no controller may read it)"),
 }
 
 HUMAN_INPUTS = {

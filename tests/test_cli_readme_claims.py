@@ -74,15 +74,15 @@ def test_the_readme_claims_table_is_what_the_run_shows(run):
 
     # amplification: the paper's 3, and the digits the README gives
     amp_x, amp_y = _numbers(r"\*\*([\d.]+) \(x\), ([\d.]+) \(y\)\*\*", _row("amplification"))
-    assert es["amplification"] == pytest.approx([3.0, 3.0], abs=0.05)
-    assert es["amplification"] == pytest.approx([amp_x, amp_y], abs=_digits(amp_x))
+    assert es["amplification_commanded"] == pytest.approx([3.0, 3.0], abs=0.05)
+    assert es["amplification_commanded"] == pytest.approx([amp_x, amp_y], abs=_digits(amp_x))
     n_cycles, mean_x, mean_y, ratio_x, ratio_y = _numbers(
         r"\((\d+) cycles with .*the mean of those ratios ([\d.]+) / ([\d.]+); the ratio of the means over all of "
         r"them, ([\d.]+) / ([\d.]+),", _row("amplification"))
-    assert es["amplification_cycles"] == [n_cycles, n_cycles]
-    assert es["amplification_mean_per_cycle"] == pytest.approx([mean_x, mean_y], abs=_digits(mean_x))
-    assert es["amplification_ratio_of_means"] == pytest.approx([ratio_x, ratio_y], abs=_digits(ratio_x))
-    assert base["amplification"] == [0.0, 0.0]
+    assert es["amplification_commanded_cycles"] == [n_cycles, n_cycles]
+    assert es["amplification_commanded_mean_per_cycle"] == pytest.approx([mean_x, mean_y], abs=_digits(mean_x))
+    assert es["amplification_commanded_ratio_of_means"] == pytest.approx([ratio_x, ratio_y], abs=_digits(ratio_x))
+    assert base["amplification_commanded"] == [0.0, 0.0]
 
     # the estimate and the set point
     err_mean, err_max, counted = _numbers(r"mean ([\d.]+) %, max ([\d.]+) % \((\d+) cycles", _row("the estimate"))

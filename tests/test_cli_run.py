@@ -118,13 +118,16 @@ def test_short_run_writes_every_file_and_its_provenance(fmus, tmp_path):
     fm = read_csv(tmp_path / "es.csv")  # fmpy's reader
     assert fm.dtype.names == tuple(es.names) and np.array_equal(fm["Plant.x"], es["Plant.x"])
     metrics = strict_json(tmp_path / "metrics.json")
-    keys = {"status", "file", "amplification", "amplification_mean_per_cycle", "amplification_ratio_of_means",
-            "estimate_error_mean", "estimate_error_max", "peak_F_H", "saturated_fraction", "t_within_1cm_s",
-            "final_error_m", "steps", "wall_time_s", "real_time_factor"}
+    keys = {"status", "file", "amplification_commanded", "amplification_commanded_mean_per_cycle",
+            "amplification_commanded_ratio_of_means", "amplification_felt", "amplification_felt_mean_per_cycle",
+            "amplification_felt_ratio_of_means", "estimate_error_growth", "estimate_error_mean", "estimate_error_max",
+            "peak_F_H", "saturated_fraction", "t_within_1cm_s", "final_error_m", "steps", "wall_time_s",
+            "real_time_factor"}
     assert keys <= set(metrics["es"]) and keys <= set(metrics["baseline"])
     assert metrics["es"]["steps"] == 2000 and metrics["es"]["status"] == "complete"
-    assert metrics["baseline"]["amplification"] == [0.0, 0.0]
-    assert metrics["es"]["amplification"] == pytest.approx([2.5, 2.5], abs=0.05)
+    assert metrics["baseline"]["amplification_commanded"] == [0.0, 0.0]
+    assert metrics["es"]["amplification_commanded"] == pytest.approx([2.5, 2.5], abs=0.05)
+    assert metrics["es"]["amplification_felt"] == pytest.approx([2.5, 2.5], abs=0.05)  # an exact model: the same
     p = metrics["provenance"]
     assert p["status"] == "complete" and re.fullmatch(r"[0-9a-f]{32}", p["run_id"])
     assert p["started"] <= p["ended"] and p["command"][:2] == ["comanip", "run"]
@@ -156,7 +159,8 @@ def test_step_moves_the_controllers_h_with_it(fmus, tmp_path):
     assert h["value"] == 2e-4 and h["source"].startswith("--step")
     es = Result.from_csv(tmp_path / "es.csv")
     assert np.allclose(np.diff(es.time), 2e-4) and len(es) == 1501
-    assert m["es"]["amplification"] == pytest.approx([3.0, 3.0], abs=0.05)  # the estimator works at h = 0.2 ms
+    # the estimator works at h = 0.2 ms
+    assert m["es"]["amplification_commanded"] == pytest.approx([3.0, 3.0], abs=0.05)
 
 
 def test_a_pinned_h_is_checked_against_the_step_before_the_run(fmus, tmp_path):
@@ -196,12 +200,13 @@ def test_fmpy_names_for_a_single_mode(fmus, tmp_path):
 def test_decimated_output_says_what_it_skips(fmus, tmp_path):
     out = comanip("run", "--mode", "es", "--stop-time", "0.1", "--output-every", "10", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
-    assert "metrics not applicable: amplification, estimate_error" in out.stdout
+    assert "metrics not applicable: amplification_commanded, amplification_felt, estimate_error" in out.stdout
     assert "figure skipped: fig6_estimation.png: needs a row at every macro step" in out.stdout
     assert "figure skipped: mass_and_amplification.png" in out.stdout
     assert (tmp_path / "fig7_displacement.png").exists() and (tmp_path / "fig8_human_force.png").exists()
     m = strict_json(tmp_path / "metrics.json")
-    assert "amplification" not in m["es"] and "--output-every 1" in m["es"]["not_applicable"]["amplification"]
+    assert "amplification_commanded" not in m["es"]
+    assert "--output-every 1" in m["es"]["not_applicable"]["amplification_commanded"]
     assert m["es"]["peak_F_H"][0] > 10.0  # the metrics that do not need every step are there
     assert set(m["provenance"]["figures_skipped"]) == {"fig6_estimation.png", "mass_and_amplification.png"}
 
@@ -232,7 +237,7 @@ def test_ssv_parameter_set_applies(fmus, tmp_path):
                   str(tmp_path / "out"))
     assert out.returncode == 0, out.stderr
     metrics = strict_json(tmp_path / "out" / "metrics.json")
-    assert metrics["es"]["amplification"][0] == pytest.approx(1.0, abs=0.05)
+    assert metrics["es"]["amplification_commanded"][0] == pytest.approx(1.0, abs=0.05)
     assert metrics["provenance"]["ssv"][0]["file"] == str(ssv)
     assert metrics["provenance"]["parameters"]["es"]["Controller.Phi"]["source"] == f"--ssv {ssv}"
 
@@ -328,9 +333,9 @@ def test_a_foreign_system_gets_its_csv_and_says_what_does_not_apply(fmus, tmp_pa
     assert rows.dtype.names[0] == "time" and "Arm.x" in rows.dtype.names and len(rows) == 501
     m = strict_json(tmp_path / "out" / "metrics.json")
     assert m["run"]["status"] == "complete" and m["run"]["steps"] == 500
-    assert set(m["run"]["not_applicable"]) == {"amplification", "estimate_error", "peak_F_H", "saturated_fraction",
-                                               "t_within_1cm_s", "final_error_m"}
-    assert "Controller.F_R_x" in m["run"]["not_applicable"]["amplification"]
+    assert set(m["run"]["not_applicable"]) == {"amplification_commanded", "amplification_felt", "estimate_error",
+                                               "peak_F_H", "saturated_fraction", "t_within_1cm_s", "final_error_m"}
+    assert "Controller.F_R_x" in m["run"]["not_applicable"]["amplification_commanded"]
     assert len(m["provenance"]["figures_skipped"]) == 4 and "figure skipped: fig8_human_force.png" in out.stdout
     applied = m["provenance"]["parameters"]["run"]
     assert applied["Arm.substeps"] == {"value": 1, "source": "the FMU's start value"}  # defaults are recorded too

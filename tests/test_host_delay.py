@@ -97,7 +97,7 @@ def test_paper_scenario_runs_ten_seconds_in_every_scheme(fmus, tmp_path, args):
     in a Gauss-Seidel host, i.e. told one step more than the host adds)."""
     m, es = _run(tmp_path, *args)
     assert m["steps"] == 100000 and es.time[-1] == pytest.approx(10.0)
-    assert m["amplification"] == pytest.approx([3.0, 3.0], abs=0.05)
+    assert m["amplification_commanded"] == pytest.approx([3.0, 3.0], abs=0.05)
     assert _median_amplification(es) == pytest.approx([3.0, 3.0], abs=0.05)
     assert m["saturated_fraction"] == 0.0 and max(m["peak_F_H"]) < 60.0
     assert m["final_error_m"] < 1e-3

@@ -108,7 +108,7 @@ def test_libcosim_matches_our_jacobi_master(libcosim, reference):
 def test_libcosim_runs_the_paper_scenario_stably_with_the_fmus_defaults(libcosim, reference):
     """All 100,000 steps, no SSV applied (libcosim ignores the system-level binding): the FMUs' own defaults."""
     m, full = host_metrics(libcosim, reference)
-    assert m["amplification"] == pytest.approx([3.0, 3.0], abs=0.05)
+    assert m["amplification_commanded"] == pytest.approx([3.0, 3.0], abs=0.05)
     for axis in "xy":
         assert np.median(per_cycle_amplification(full, 0.01, 0.005, axis)[1]) == pytest.approx(3.0, abs=0.05)
     assert m["saturated_fraction"] == 0.0 and m["final_error_m"] < 1e-3

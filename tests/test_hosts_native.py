@@ -324,7 +324,7 @@ def test_ecos_cli_runs_the_packed_ssp_like_our_jacobi_master(fmus, reference, tm
     names = reference.names  # ecos's rows are t_0 .. t_N, as ours
     ecos_rows = Result(names, np.column_stack([data[:, 1]] + [data[:, columns[n]] for n in names[1:]]))
     m = mode_metrics(ecos_rows, 0.01, 0.005, 100.0)
-    assert m["amplification"] == pytest.approx([3.0, 3.0], abs=0.05)
+    assert m["amplification_commanded"] == pytest.approx([3.0, 3.0], abs=0.05)
     for axis in "xy":
         assert np.median(per_cycle_amplification(ecos_rows, 0.01, 0.005, axis)[1]) == pytest.approx(3.0, abs=0.05)
     assert m["saturated_fraction"] == 0.0 and m["final_error_m"] < 1e-3

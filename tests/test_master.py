@@ -37,7 +37,7 @@ def test_paper_scenario_amplification_and_estimate(system):
     r = cosim(system, stop_time=1.6)
     m = mode_metrics(r, 0.01, 0.005, 100.0)
     assert m["cycles_counted"] > 100
-    assert m["amplification"] == pytest.approx([3.0, 3.0], abs=0.05)
+    assert m["amplification_commanded"] == pytest.approx([3.0, 3.0], abs=0.05)
     assert m["estimate_error_mean"] < 0.05
     assert m["saturated_fraction"] == 0.0
 

@@ -128,7 +128,8 @@ def test_the_wheel_runs_outside_the_source_tree_in_a_fresh_virtual_environment(d
     spec.write_text("stop_time = 0.02\n" + (ROOT / "docs" / "sweep-model-error.toml").read_text())
     swept = run("sweep", spec, "--workers", "2", "--no-progress", timeout=900)
     assert swept.returncode == 0, swept.stdout[-2000:] + swept.stderr[-3000:]
-    assert "sweep: 49 points: 49 ok" in swept.stdout and (work / "results" / "model-error.parquet").is_file()
+    assert "sweep: 49 points: 49 stable, 0 saturated, 0 growing, 0 diverged, 0 failed" in swept.stdout
+    assert (work / "results" / "model-error.parquet").is_file()
     api = subprocess.run([str(py), "-c", "import comanip; o = comanip.simulate(stop_time=0.05, "
                           "parameters={'Controller.Phi': 2.0}); print('RESULT', o.plan.modes, "
                           "o.applied['es']['Controller.Phi'])"], cwd=work, env=env, capture_output=True, text=True,

@@ -212,7 +212,7 @@ def test_a_point_row_carries_every_metric_the_metrics_module_gives():
     assert row["status"] == "ok" and row["message"] == "" and row["t_end_s"] == pytest.approx(0.2)
     expected = mode_metrics(simulate_closed_loop(stop_time=0.2), 0.01, 0.005, 100.0)
     assert set(row["metrics"]) == set(expected)  # whatever keys metrics has today
-    assert row["metrics"]["amplification"] == pytest.approx(expected["amplification"])
+    assert row["metrics"]["amplification_commanded"] == pytest.approx(expected["amplification_commanded"])
     flat = flatten_row({**row, "attempts": 1}, {"Plant.m_final": 10.0})
     for key, value in expected.items():
         if isinstance(value, list):
@@ -243,10 +243,10 @@ def test_a_bad_parameter_is_a_failed_point_not_a_diverged_one():
 
 def test_flatten_spreads_per_axis_pairs_and_drops_non_finite_values():
     row = {"point": 3, "status": "ok", "message": "", "attempts": 1, "wall_s": 1.5, "worker": "w", "worker_pid": 9,
-           "metrics": {"amplification": [2.9, 3.1], "peak_F_H": [1.0, float("nan")], "cycles_counted": 7,
+           "metrics": {"amplification_commanded": [2.9, 3.1], "peak_F_H": [1.0, float("nan")], "cycles_counted": 7,
                        "t_within_1cm_s": None, "nested": {"a": 1.0}, "point": 99}}
     flat = flatten_row(row, {"Plant.m_final": 10.0})
-    assert flat["amplification_x"] == 2.9 and flat["amplification_y"] == 3.1
+    assert flat["amplification_commanded_x"] == 2.9 and flat["amplification_commanded_y"] == 3.1
     assert flat["peak_F_H_y"] is None and flat["t_within_1cm_s"] is None and flat["nested.a"] == 1.0
     assert flat["point"] == 3 and flat["metric.point"] == 99  # a metric never overwrites the bookkeeping
 
@@ -266,8 +266,9 @@ def test_a_journal_cut_short_by_a_crash_keeps_its_whole_rows(tmp_path):
 def test_the_table_is_parquet_with_the_spec_in_its_metadata_and_a_csv_common_tools_read(tmp_path):
     import pyarrow.parquet as pq
 
-    rows = [{"point": 1, "Plant.m_final": 20.0, "status": "diverged", "amplification_x": None, "worker_pid": 5},
-            {"point": 0, "Plant.m_final": 10, "status": "ok", "amplification_x": 3.0, "worker_pid": 4}]
+    rows = [{"point": 1, "Plant.m_final": 20.0, "status": "diverged", "amplification_commanded_x": None,
+             "worker_pid": 5},
+            {"point": 0, "Plant.m_final": 10, "status": "ok", "amplification_commanded_x": 3.0, "worker_pid": 4}]
     out = write_table(tmp_path / "t.parquet", rows, {"fingerprint": "f", "axes": ["Plant.m_final"]},
                       first=["point", "Plant.m_final"], csv=tmp_path / "t.csv")
     table = pq.read_table(out)
@@ -277,7 +278,7 @@ def test_the_table_is_parquet_with_the_spec_in_its_metadata_and_a_csv_common_too
     assert json.loads(table.schema.metadata[b"comanip.sweep"])["fingerprint"] == "f"
     with open(tmp_path / "t.csv") as f:
         got = list(csv.DictReader(f))
-    assert [r["status"] for r in got] == ["ok", "diverged"] and float(got[0]["amplification_x"]) == 3.0
+    assert [r["status"] for r in got] == ["ok", "diverged"] and float(got[0]["amplification_commanded_x"]) == 3.0
     meta, back, complete = read_rows(out)
     assert complete and meta["axes"] == ["Plant.m_final"] and back[1]["status"] == "diverged"
     assert not list(tmp_path.glob("*.tmp-*"))
@@ -291,9 +292,13 @@ def _grid_rows():
     for m in (2.0, 4.0, 6.0, 10.0):
         for e in (0.8, 1.0, 1.2):
             diverged = m * 1.0 < 5.0 * e
+            cls = "diverged" if diverged else "growing" if m < 5.0 * e + 1 else "saturated" if m == 10.0 and e == 0.8 \
+                else "stable"
             rows.append({"point": k, "Plant.m_final": m, "model_error": e, "status": "diverged" if diverged else "ok",
-                         "amplification_x": None if diverged else 3.0 / e ** 1.5,
-                         "amplification_y": None if diverged else 3.0 / e,
+                         "class": cls, "amplification_commanded_x": None if diverged else 3.0 / e ** 1.5,
+                         "amplification_commanded_y": None if diverged else 3.0 / e,
+                         "amplification_felt_x": None if diverged else 3.0,
+                         "amplification_felt_y": None if diverged else 2.9,
                          "peak_F_H_x": None if diverged else 50 + m, "peak_F_H_y": None if diverged else 51 + m})
             k += 1
     return rows
@@ -319,7 +324,7 @@ def test_plot_draws_curves_with_bands_for_one_axis_and_scatter_for_samples(tmp_p
 
     table = write_table(tmp_path / "g.parquet", _grid_rows(), {"axes": ["Plant.m_final", "model_error"],
                                                                "points": 12})
-    out = plot_table(table, metrics=["amplification"], x="Plant.m_final", y=None, out=tmp_path / "curve.png")
+    out = plot_table(table, metrics=["amplification_commanded"], x="Plant.m_final", y=None, out=tmp_path / "curve.png")
     assert _png_size(out)[0] > 600
     # one axis only: a curve (the other inputs give the band)
     one = write_table(tmp_path / "one.parquet", _grid_rows(), {"axes": ["Plant.m_final"], "points": 12})
@@ -330,11 +335,24 @@ def test_plot_draws_curves_with_bands_for_one_axis_and_scatter_for_samples(tmp_p
     assert _png_size(plot_table(s, metrics=["peak_F_H_x"]))[0] > 300
 
 
+def test_plot_titles_axes_and_classes_say_what_was_run():
+    from comanip.orchestrator.sweep.plot import _axis_label, _title, _worst
+
+    meta = {"axes": ["Plant.m_final", "scheme"], "points": 4, "spec_path": "s.toml",
+            "settings": {"mode": "es", "scheme": "gauss-seidel", "stop_time": 10.0}}
+    title = _title(meta, "t.parquet", 4, True)
+    assert "mode es" in title and "gauss-seidel" not in title  # the scheme is an axis: no single scheme to name
+    assert _axis_label("Plant.m_final", {"Plant.m_final": "kg"}) == "Plant.m_final [kg]"
+    assert _axis_label("scheme", {}) == "scheme"
+    assert _worst({"stable", "saturated", "growing"}) == "growing" and _worst({"failed", "diverged"}) == "failed"
+
+
 def test_plot_names_what_the_table_has_when_asked_for_what_it_lacks(tmp_path, capsys):
     table = write_table(tmp_path / "g.parquet", _grid_rows(), {"axes": ["Plant.m_final", "model_error"]})
     assert main(["sweep", "plot", str(table), "--metric", "speed"]) == 2
     err = capsys.readouterr().err
-    assert "no metric 'speed' (numeric columns: amplification_x, amplification_y" in err and err.count("\n") == 1
+    assert "no metric 'speed' (numeric columns: amplification_commanded_x, amplification_commanded_y" in err
+    assert err.count("\n") == 1
     assert main(["sweep", "plot", str(table), "--x", "Human.K"]) == 2
     assert "not an axis of" in capsys.readouterr().err
 
@@ -361,6 +379,6 @@ def test_the_worked_examples_numbers(m_final, error, expected):
         assert row["status"] == "diverged" and row["t_end_s"] == pytest.approx(expected, abs=0.005), row["message"]
     else:
         assert row["status"] == "ok", row["message"]
-        # mean F_R / mean F_H over the counted cycles (metrics.json; its 'amplification' is the per-cycle median)
-        assert row["metrics"]["amplification_ratio_of_means"] == pytest.approx(expected, abs=0.005)
+        # mean F_R / mean F_H over the counted cycles (metrics.json's 'amplification_commanded': the per-cycle median)
+        assert row["metrics"]["amplification_commanded_ratio_of_means"] == pytest.approx(expected, abs=0.005)
         assert math.isfinite(row["metrics"]["peak_F_H"][0])

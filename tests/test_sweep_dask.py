@@ -136,10 +136,10 @@ def test_a_local_cluster_of_two_workers_runs_every_point_through_the_fmus(fmu_sw
     for t0 in (0.005, 0.004):
         ok, diverged = by[(1, t0)], by[(0, t0)]
         assert ok["status"] == "ok" and ok["message"] == "" and ok["t_end_s"] == pytest.approx(0.1)
-        assert 2.5 < ok["amplification_x"] < 3.5 and ok["peak_F_H_x"] > 0
+        assert 2.5 < ok["amplification_commanded_x"] < 3.5 and ok["peak_F_H_x"] > 0
         assert diverged["status"] == "diverged" and "(estimator diverged)" in diverged["message"]
         assert "Controller: fmi2DoStep at t = " in diverged["message"] and diverged["t_end_s"] < 0.1
-        assert diverged["amplification_x"] is None
+        assert diverged["amplification_commanded_x"] is None
     for d in (0, 1):
         failed = by[(d, 0.02)]
         assert failed["status"] == "failed" and failed["attempts"] == 2 and "T0 = 0.02" in failed["message"]
@@ -238,7 +238,7 @@ def test_a_killed_sweep_resumes_from_its_journal_and_computes_only_what_is_missi
     status, out, err = _sweep(spec, "--out", table, "--in-process", "--resume", "--workers", "2", "--no-progress")
     assert status == 0, err
     assert "8 points, 5 to compute (3 already in the table)" in err
-    assert "8 points: 8 ok, 0 diverged, 0 failed (5 computed" in out
+    assert "8 points: 8 stable, 0 saturated, 0 growing, 0 diverged, 0 failed (5 computed" in out
     rows = _rows(table)
     assert sorted(rows) == list(range(8)) and not journal.exists()
     for r in before:  # the points finished before the kill were not computed again

@@ -6,13 +6,22 @@
     comanip design sample     [--gains K0,..,Kp] [--mass MMIN MMAX] [--step H] [--arm-inertia paper|KG[,KG]]
                               [--delay-steps D[,D..]] [--compensation N] [--plot FILE] [--json]
     comanip design cycle      [--T T] [--T0 T0] [--Phi PHI] [--settling S] [--step H] [--json]
+    comanip design floquet    [--mass M | --mass-range MLO MHI] [--delay-steps D] [--compensation N]
+                              [--model-error S] [--pose target|initial|Q1,Q2] [--set C.p=V].. [--grid N] [--json]
+
+``sample`` covers the estimation loop alone (pure load, the estimator and the host delay); ``floquet``
+the complete sampled closed loop over one cycle T (arm linearised at a pose, constant load, human,
+estimator, the estimate/apply switching, host delay D, compensation D^, a nominal-model error s): the
+spectral radius of its monodromy matrix and, with a mass range, the lightest stable constant mass.
+Its predictions agree with simulation (docs/stability.md); the estimation loop alone misses by 0.5-14 kg.
 
 Every flag defaults to the paper's case (gains 1e5,-5; mass 10..50 kg; h = 1e-4 s; rho = 4000 1/s;
 T = 10 ms, T0 = 5 ms, Phi = 3).  ``--delay-steps`` is the host's extra delay in macro steps (0 Gauss-Seidel,
 1 Jacobi-like hosts such as libcosim, ecos, Simulink); ``--compensation`` the controller's delay_steps
 parameter (default: the same as each host delay).  Human-readable by default, one JSON object with ``--json``.
 Exit status: 0 ok; 1 a negative answer (analyze: not certifiable, sample: unstable somewhere in
-the mass range); 2 a user error (one line); 3 the SDP solver failed ("solver failed: ...").
+the mass range, floquet: unstable at the mass or over the whole range); 2 a user error (one line); 3 the
+SDP solver failed ("solver failed: ...").
 """
 
 import json
@@ -308,6 +317,109 @@ def _cmd_sample(args):
     return 0 if s.stable else 1
 
 
+def _floquet_settings(args):
+    """{'Component.name': value} of --set (and --model-error scales the controller's arm unless --set gives it)."""
+    from ..scenario.values import parse_value
+
+    out = {}
+    for text in args.set:
+        key, eq, raw = text.partition("=")
+        comp, dot, name = key.strip().partition(".")
+        if not eq or not dot or comp not in ("Plant", "Human", "Controller") or not name:
+            raise UserError(f"--set {text}: expected Plant.p=V, Human.p=V or Controller.p=V")
+        try:
+            out[key.strip()] = parse_value(raw)
+        except ValueError:
+            raise UserError(f"--set {text}: {raw!r} is not a number") from None
+    return out
+
+
+def _pose_arg(text):
+    if text in ("target", "initial"):
+        return text
+    try:
+        q1, q2 = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"--pose {text!r}: 'target', 'initial' or Q1,Q2 [rad]") from None
+    return (q1, q2)
+
+
+def _floquet_text(head, mono=None, bound=None):
+    lines = [head]
+    if mono is not None:
+        r = mono.spectral_radius
+        lead = ", ".join(f"{z:.4f}" for z in mono.eigenvalues[:6])
+        lines.append(f"  spectral radius of the monodromy over one cycle: {r:.6f} "
+                     f"({'stable' if r < 1 else 'UNSTABLE'}); {int(mono.live.sum())} live states of {len(mono.names)}, "
+                     f"{mono.method} method, {mono.seconds:.2f} s")
+        lines.append(f"  leading Floquet multipliers: {lead}")
+    if bound is not None:
+        if bound.verdict == "boundary" and bound.boundary is not None:
+            lines.append(f"  lightest stable constant mass: {bound.boundary:.3f} kg (stable from there to "
+                         f"{bound.m_hi:g} kg)")
+        else:
+            lines.append(f"  {bound.verdict} [{bound.m_lo:g}, {bound.m_hi:g}] kg")
+        for m, kind in bound.crossings:
+            lines.append(f"  the loop {kind} at {m:.3f} kg")
+        lines.append(f"  {bound.n_monodromies} monodromies, {bound.seconds:.1f} s")
+    return "\n".join(lines)
+
+
+def _cmd_floquet(args):
+    from comanip.controller.design.floquet import LoopSpec, _pose, boundary, monodromy
+
+    if args.delay_steps < 0 or (args.compensation is not None and args.compensation < 0):
+        raise UserError("--delay-steps and --compensation: integers >= 0 [macro steps]")
+    if not args.model_error > 0:
+        raise UserError(f"--model-error {args.model_error:g}: must be > 0 (the controller's arm = s x the plant's)")
+    params = _floquet_settings(args)
+    D_hat = args.delay_steps if args.compensation is None else args.compensation
+    mass = args.mass if args.mass_range is None else args.mass_range[0]
+    if not mass > 0:
+        raise UserError(f"--mass {mass:g}: must be > 0 kg")
+    spec = LoopSpec(m=mass, D=args.delay_steps, D_hat=D_hat, s=args.model_error, pose=args.pose, parameters=params)
+    try:
+        q = _pose(args.pose, params)
+        head = (f"full-cycle stability: host delay D = {args.delay_steps}, compensation D^ = {D_hat}, model error "
+                f"s = {args.model_error:g}, pose ({q[0]:.4f}, {q[1]:.4f}) rad, constant load")
+        if args.mass_range is None:
+            mono = monodromy(spec, args.eps)
+            result = {"spectral_radius": mono.spectral_radius, "stable": mono.spectral_radius < 1,
+                      "multipliers": [[float(z.real), float(z.imag)] for z in mono.eigenvalues],
+                      "mass_kg": mass, "method": mono.method, "states": len(mono.names),
+                      "live_states": int(mono.live.sum()), "seconds": mono.seconds}
+            text = _floquet_text(f"{head} m = {mass:g} kg", mono=mono)
+            status = 0 if mono.spectral_radius < 1 else 1
+        else:
+            lo, hi = args.mass_range
+            if not 0 < lo < hi:
+                raise UserError(f"--mass-range {lo:g} {hi:g}: expected 0 < MLO < MHI [kg]")
+            b = boundary(spec, lo, hi, n_grid=args.grid, eps=args.eps)
+            result = {"mass_boundary_kg": b.boundary, "verdict": b.verdict, "lightest_stable_kg": b.lightest_stable,
+                      "crossings": b.crossings, "stable_intervals": b.stable_intervals, "grid": b.grid,
+                      "spectral_radius": b.grid[-1][1] if b.grid else None, "seconds": b.seconds,
+                      "monodromies": b.n_monodromies}
+            text = _floquet_text(f"{head} over [{lo:g}, {hi:g}] kg", bound=b)
+            status = 1 if b.verdict == "unstable over the range" else 0
+    except KeyError as exc:  # split_parameters: an unknown name
+        raise UserError(f"--set: {exc.args[0]}") from None
+    except ValueError as exc:  # a pose out of reach (ParameterError is a ValueError too: the CLI names it)
+        from comanip.plant.validation import ParameterError
+
+        if isinstance(exc, ParameterError):
+            raise
+        raise UserError(f"--pose: {exc}") from None
+    result.update(delay_steps=args.delay_steps, compensation=D_hat, model_error=args.model_error,
+                  pose_rad=list(q), parameters=params)
+    if args.json:
+        from comanip.controller.design.jsonable import jsonable
+
+        _emit_json(jsonable(result))
+    else:
+        print(text)
+    return status
+
+
 def _cmd_cycle(args):
     from comanip.controller.design import cycle_check
 
@@ -368,7 +480,8 @@ def add_parser(subparsers, name, help_text):
     out(s, ssv=True)
     s.set_defaults(func=_cmd_synthesize)
 
-    m = sub.add_parser("sample", help="stability of the sampled estimator loop at the macro step h")
+    m = sub.add_parser("sample", help="stability of the sampled estimator loop alone at the macro step h (the "
+                                      "estimation loop only: for the whole loop, floquet)")
     m.add_argument("--gains", default="1e5,-5", metavar="K0,..,Kp", help="estimator gains (default: 1e5,-5)")
     mass(m)
     m.add_argument("--step", type=float, default=1e-4, metavar="H", help="macro step h [s] (default 1e-4)")
@@ -381,6 +494,27 @@ def add_parser(subparsers, name, help_text):
     m.add_argument("--plot", metavar="FILE", help="write a PNG of the spectral radius against mass and h")
     out(m)
     m.set_defaults(func=_cmd_sample)
+
+    f = sub.add_parser("floquet", help="stability of the complete sampled closed loop over one cycle (monodromy): "
+                                       "its spectral radius, the lightest stable constant mass")
+    f.add_argument("--mass", type=float, default=10.0, metavar="M", help="constant load [kg] (default 10)")
+    f.add_argument("--mass-range", nargs=2, type=float, default=None, metavar=("MLO", "MHI"),
+                   help="find the lightest stable constant mass in [MLO, MHI] kg (grid, then bisection to 1 g)")
+    f.add_argument("--delay-steps", type=int, default=0, metavar="D",
+                   help="the host's delay in macro steps: 0 comanip run's Gauss-Seidel (default), 1 Jacobi-like "
+                        "hosts (libcosim, ecos, OMSimulator), 2 ...")
+    f.add_argument("--compensation", type=int, default=None, metavar="N",
+                   help="the controller's delay_steps D^ (default: D, what comanip run sets)")
+    f.add_argument("--model-error", type=float, default=1.0, metavar="S",
+                   help="the controller's nominal arm (l, m, J of both links) = S x the plant's (default 1)")
+    f.add_argument("--pose", type=_pose_arg, default="target", metavar="target|initial|Q1,Q2",
+                   help="the pose to linearise at: the paper's final pose (default), its initial pose, or angles")
+    f.add_argument("--set", action="append", default=[], metavar="C.p=V",
+                   help="any parameter of Plant, Human or Controller (gains, T, T0, Phi, ...), repeatable")
+    f.add_argument("--grid", type=int, default=119, metavar="N", help="masses on the scan grid (default 119)")
+    f.add_argument("--eps", type=float, default=1e-3, help="the perturbation, in scaled units (~N; default 1e-3)")
+    out(f)
+    f.set_defaults(func=_cmd_floquet)
 
     c = sub.add_parser("cycle", help="check T and T0 (human bandwidth, vibration, settling) and compute Psi")
     c.add_argument("--T", type=float, default=0.01, help="cycle period [s] (default 0.01)")

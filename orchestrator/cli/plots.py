@@ -3,7 +3,9 @@
 Each figure needs some columns (``NEEDS``) and, for the estimation zoom and the
 per-cycle amplification, a row at every macro step; ``plot_all`` draws those
 that apply to the runs it is given and says why it skipped the others.  Every
-figure has a caption saying what a reader needs to read it.  Figures are
+figure has a caption saying what a reader needs to read it, computed from the
+run (no fixed numbers), and ending with what was run: the scheme, the mode and
+every parameter that differs from the FMUs' defaults (``context``).  Figures are
 rendered in memory and written through ``save`` (atomically).
 """
 
@@ -11,7 +13,7 @@ import io
 
 import numpy as np
 
-from ..cosim.metrics import REQUIRES, per_cycle_amplification
+from ..cosim.metrics import REQUIRES, missing_columns, per_cycle_amplification
 from .outputs import FIGURES
 
 __all__ = ["plot_all", "FIGURES", "fig6_estimation", "fig7_displacement", "fig8_human_force",
@@ -22,7 +24,7 @@ NEEDS = {  # figure -> (columns, needs every macro step)
     "fig6_estimation.png": ((*_F_H, "Controller.F_hat_x", "Controller.F_hat_y", "Controller.phase"), True),
     "fig7_displacement.png": (("Plant.x", "Plant.y", "Human.x_d", "Human.y_d"), False),
     "fig8_human_force.png": (_F_H, False),
-    "mass_and_amplification.png": (("Plant.m_load", *REQUIRES["amplification"]), True),
+    "mass_and_amplification.png": (("Plant.m_load", *REQUIRES["amplification_commanded"]), True),
 }
 STYLES = {"es": ("tab:red", "E/S (estimate/scale)"), "baseline": ("tab:gray", "H + LC (baseline)"),
           "run": ("tab:blue", "run")}
@@ -46,10 +48,31 @@ def _png(fig):
     return buf.getvalue()
 
 
-def _caption(fig, text, bottom):
-    """A caption under the axes, in the bottom ``bottom`` fraction of the figure."""
+def _caption(fig, text, bottom, context=""):
+    """A caption under the axes, in the bottom ``bottom`` fraction of the figure; ``context``: what was run."""
+    if context:
+        text = f"{text} Run: {context}."
+        bottom += 0.022 * (1 + len(context) // 140)
     fig.tight_layout(rect=(0, bottom, 1, 1))
     fig.text(0.01, 0.01, text, **CAPTION)
+
+
+def settling_in_window(es, T, T0, tol=0.05, min_force=1.0):
+    """Median over the estimation windows (|F_H| > min_force [N] at their end) of the time [s] after the window's
+    start from which the estimate stays within ``tol`` of F_H to the window's end (None: no window counted)."""
+    t = es.time
+    h = float(np.median(np.diff(t[:-1]))) if len(t) > 2 else T
+    n_T, n_T0 = int(round(T / h)), int(round(T0 / h))
+    times = []
+    for s in range(0, len(t) - n_T0, n_T):
+        fh = np.hypot(es["Human.F_H_x"][s:s + n_T0 + 1], es["Human.F_H_y"][s:s + n_T0 + 1])
+        if fh[-1] <= min_force:
+            continue
+        err = np.hypot(es["Controller.F_hat_x"][s:s + n_T0 + 1] - es["Human.F_H_x"][s:s + n_T0 + 1],
+                       es["Controller.F_hat_y"][s:s + n_T0 + 1] - es["Human.F_H_y"][s:s + n_T0 + 1])
+        outside = np.nonzero(err > tol * np.maximum(fh, min_force))[0]
+        times.append((outside[-1] + 1) * h if len(outside) else 0.0)
+    return float(np.median(times)) if times else None
 
 
 def zoom_start(es, T, span=0.03):
@@ -61,7 +84,7 @@ def zoom_start(es, T, span=0.03):
     return np.floor(t0 / T + 1e-9) * T, float(t[i])
 
 
-def fig6_estimation(es, T, T0, span=0.03):
+def fig6_estimation(es, T, T0, span=0.03, context=""):
     """PNG bytes: F_H and its estimate over ``span`` seconds where the human pushes hardest (paper Fig. 6)."""
     plt = _plt()
     start, t_peak = zoom_start(es, T, span)
@@ -89,16 +112,20 @@ def fig6_estimation(es, T, T0, span=0.03):
     axes[0].set_title(f"Human force estimation (shaded: estimation windows T0 = {T0 * 1e3:g} ms of T = {T * 1e3:g} ms)")
     axes[0].legend(loc="best", fontsize=8)
     axes[1].set_xlabel("time [ms]")
+    settle = settling_in_window(es, T, T0)
+    settled = (f"in this run the estimate is within 5 % of F_H from {settle * 1e3:.2f} ms after a window's start "
+               f"on (median over the windows), inside T0 = {T0 * 1e3:g} ms" if settle is not None and settle <= T0
+               else "in this run the estimate does not settle within 5 % inside the windows" if settle is not None
+               else "no window with |F_H| > 1 N to measure its settling")
     _caption(fig, f"Zoom: {(end - start) * 1e3:g} ms around the largest |F_H| (t = {t_peak:.3f} s), "
                   f"starting at a cycle boundary. At each window start the robot's force drops from "
                   f"Psi F_hat to F_hat, and the estimator, restarting from the held estimate, sees the step in "
-                  f"acceleration: the spike is its transient (with the paper's gains settled within 3*4/rho = 3 ms, "
-                  f"rho = 4000 1/s, inside T0). The estimate at the window's end is held through the "
-                  f"amplification phase.", 0.11)
+                  f"acceleration: the spike is its transient; {settled}. The estimate at the window's end is held "
+                  f"through the amplification phase.", 0.11, context)
     return _png(fig)
 
 
-def fig7_displacement(runs):
+def fig7_displacement(runs, context=""):
     """PNG bytes: the load's displacement in each run and the operator's target (paper Fig. 7)."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.8), sharex=True)
@@ -117,12 +144,11 @@ def fig7_displacement(runs):
     shown = min(any_run.time[-1], 2.0)
     for ax in axes:
         ax.set_xlim(0, shown)
-    _caption(fig, f"From the load's position at t = 0; the first {shown:g} s of the run (the move is over by then).",
-             0.045)
+    _caption(fig, f"From the load's position at t = 0; the first {shown:g} s of the run.", 0.045, context)
     return _png(fig)
 
 
-def fig8_human_force(runs, F_max):
+def fig8_human_force(runs, F_max, context=""):
     """PNG bytes: the human's force in each run and its saturation ±F_max [N] (paper Fig. 8)."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.8), sharex=True)
@@ -139,33 +165,40 @@ def fig8_human_force(runs, F_max):
     axes[0].legend(fontsize=8)
     axes[1].set_xlabel("time [s]")
     _caption(fig, "The force the operator model applies to the load; at the dashed lines it saturates "
-                  "(the person cannot push harder).", 0.045)
+                  "(the person cannot push harder).", 0.045, context)
     return _png(fig)
 
 
-def mass_and_amplification(es, T, T0, Phi, min_force=1.0):
-    """PNG bytes: the load's mass m(t) [kg] and the amplification per cycle (dimensionless)."""
+def mass_and_amplification(es, T, T0, Phi, min_force=1.0, context=""):
+    """PNG bytes: the load's mass m(t) [kg] and the amplification per cycle, felt and commanded (dimensionless)."""
     plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6.0), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True)
     axes[0].plot(es.time, es["Plant.m_load"], color="tab:green")
     axes[0].set_ylabel("load mass m(t) [kg]")
     axes[0].set_title("Load mass (unknown to the controller) and the amplification it achieves")
     axes[0].grid(alpha=0.3)
     last = 0.0
-    for axis, c in (("x", "tab:red"), ("y", "tab:blue")):
-        tc, ratio, _, _ = per_cycle_amplification(es, T, T0, axis, min_force)
-        median = f", median {np.median(ratio):.3f}" if len(ratio) else ""
-        axes[1].plot(tc, ratio, ".", ms=3, color=c, label=f"{axis}: mean $F_R$ / mean $F_H$ per cycle{median}")
-        if len(tc):
-            last = max(last, float(tc[-1]))
+    kinds = [("felt", "$F_{load}$", "o", 3.0), ("commanded", "$F_R$", "x", 2.5)]
+    for kind, symbol, marker, size in kinds:
+        if missing_columns(es, f"amplification_{kind}"):
+            continue
+        for axis, c in (("x", "tab:red"), ("y", "tab:blue")):
+            tc, ratio, _, _ = per_cycle_amplification(es, T, T0, axis, min_force, kind)
+            median = f", median {np.median(ratio):.3f}" if len(ratio) else ""
+            axes[1].plot(tc, ratio, marker, ms=size, mew=0.8, color=c, alpha=0.9 if kind == "felt" else 0.5,
+                         mfc="none" if kind == "felt" else c,
+                         label=f"{axis}, {kind}: mean {symbol} / mean $F_H$ per cycle{median}")
+            if len(tc):
+                last = max(last, float(tc[-1]))
     axes[1].axhline(Phi, color="k", ls="--", lw=0.8, label=f"wanted $\\Phi$ = {Phi:g}")
-    axes[1].set_ylabel("amplification $F_R/F_H$ [-]")
+    axes[1].set_ylabel("amplification [-]")
     axes[1].set_xlabel("time [s]")
     axes[1].grid(alpha=0.3)
-    axes[1].legend(fontsize=8)
-    _caption(fig, f"One dot per cycle of T = {T * 1e3:g} ms in which the operator pushes with |mean F_H| > "
-                  f"{min_force:g} N; after t = {last:.2f} s the load is at its target and the operator barely "
-                  "pushes, so no cycle is counted (the ratio of two near-zero means says nothing).", 0.08)
+    axes[1].legend(fontsize=7)
+    _caption(fig, f"Felt: the force the arm really exerted on the load (m x'' - F_H, the plant's true dynamics); "
+                  f"commanded: the controller's F_R in its nominal model. One mark per cycle of T = {T * 1e3:g} ms "
+                  f"with |mean F_H| > {min_force:g} N; after t = {last:.2f} s the operator barely pushes, so no "
+                  "cycle is counted (the ratio of two near-zero means says nothing).", 0.09, context)
     return _png(fig)
 
 
@@ -180,9 +213,10 @@ def _applies(name, runs, every_step):
     return None
 
 
-def plot_all(runs, save, T, T0, Phi, F_max, every_step=True):
+def plot_all(runs, save, T, T0, Phi, F_max, every_step=True, context=""):
     """Draw the figures that apply to ``runs`` ({mode: Result}); ``save(name, png_bytes)`` writes one.
 
+    ``context``: what was run, for every caption (scheme, mode, the parameters off their defaults).
     Returns (names written, {figure: why it was skipped}).
     """
     written, skipped = [], {}
@@ -197,13 +231,13 @@ def plot_all(runs, save, T, T0, Phi, F_max, every_step=True):
             skipped[name] = why
             continue
         if name == "fig6_estimation.png":
-            data = fig6_estimation(single, T, T0)
+            data = fig6_estimation(single, T, T0, context=context)
         elif name == "mass_and_amplification.png":
-            data = mass_and_amplification(single, T, T0, Phi)
+            data = mass_and_amplification(single, T, T0, Phi, context=context)
         elif name == "fig7_displacement.png":
-            data = fig7_displacement(runs)
+            data = fig7_displacement(runs, context=context)
         else:
-            data = fig8_human_force(runs, F_max)
+            data = fig8_human_force(runs, F_max, context=context)
         save(name, data)
         written.append(name)
     return written, skipped

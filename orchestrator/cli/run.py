@@ -180,6 +180,49 @@ def run(args):
             out.abandon()  # a run that wrote nothing (refused at set-up, a full disk) leaves no empty folder
 
 
+def _short(v):
+    return f"{v:.6g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
+
+
+def non_default_values(plan, applied):
+    """{'C.name': value} of the values applied that differ from their FMU's start value."""
+    from ..scenario.values import start_value
+
+    out = {}
+    for key, a in applied.items():
+        comp, _, name = key.partition(".")
+        fmu = plan.fmus.get(comp)
+        v = fmu.variables.get(name) if fmu is not None else None
+        if v is not None and a["value"] != start_value(v):
+            out[key] = a["value"]
+    return out
+
+
+def _pair(values, digits=3):
+    def one(v):
+        if v is None:
+            return "-"
+        text = f"{v:.{digits}f}"
+        return text[1:] if text.startswith("-") and float(text) == 0 else text  # no "-0.000"
+
+    return " / ".join(one(v) for v in values)
+
+
+def summary_lines(m):
+    """The console's lines of a mode's metrics: felt and commanded amplification, lateness of a paced run."""
+    lines = []
+    felt, commanded = m.get("amplification_felt"), m.get("amplification_commanded")
+    if felt is not None or commanded is not None:
+        lines.append(f"amplification x / y (per-cycle median): felt {_pair(felt or (None, None))} (the arm on the "
+                     f"load), commanded {_pair(commanded or (None, None))} (F_R)")
+    if "steps_over_budget" in m:
+        p999 = m.get("lateness_p999_s")
+        lines.append(f"real time: {m['steps_over_budget']} of {m['steps']} steps later than "
+                     f"{m.get('late_budget_s', 0.0) * 1e6:g} us, p99.9 lateness "
+                     + ("-" if p999 is None else f"{p999 * 1e6:.1f} us"))
+    return lines
+
+
 class Session:
     """One ``comanip run``: its modes in turn, then the figures; metrics.json after every change of state."""
 
@@ -232,6 +275,19 @@ class Session:
         with self.stops.shielded():
             self.out.write("metrics.json", json_text(doc))
 
+    def context(self):
+        """What was run, for the figures' captions: scheme, modes, every parameter off its FMU's default."""
+        changed = {}
+        for mode in self.plan.modes:
+            for key, value in non_default_values(self.plan, self.applied.get(mode, {})).items():
+                if key != self.plan.mode_key:
+                    changed[key] = value
+        parts = [f"{self.plan.scheme} scheme", "modes " + ", ".join(self.plan.modes),
+                 f"h = {self.plan.step:g} s, {self.plan.stop - self.plan.start:g} s"]
+        parts.append("parameters off the FMUs' defaults: " + (", ".join(f"{k} = {_short(v)}" for k, v in
+                                                                       sorted(changed.items())) or "none"))
+        return "; ".join(parts)
+
     def cycle_settings(self, mode):
         """(T, T0, Phi, F_max) applied in ``mode``: the controller's cycle [s], Phi, the human's saturation [N]."""
         return cycle_settings({k: a["value"] for k, a in self.applied.get(mode, {}).items()})
@@ -279,21 +335,24 @@ class Session:
             result.info["real_time"] = args.real_time
             with self.stops.shielded():
                 self.out.write(plan.csv_names[mode], result.csv_text())  # on disk before the FMUs are freed
+            self.results[mode] = result
+            T, T0, _, F_max = self.cycle_settings(mode)
+            with self.stops.shielded():  # a signal now must not lose the numbers of a finished simulation
+                m = mode_metrics(result, T, T0, F_max, every_step=plan.every == 1)
+                self.metrics[mode] = {"status": "complete", "file": plan.csv_names[mode], **m}
+                self.write_metrics("running")
         finally:
             with self.stops.shielded():
                 sim.close()
         self.stops.check()
-        self.results[mode] = result
-        T, T0, _, F_max = self.cycle_settings(mode)
-        m = mode_metrics(result, T, T0, F_max, every_step=plan.every == 1)
         skipped = m.get("not_applicable")
         if skipped and len(self.results) == 1:
             print(f"metrics not applicable: {', '.join(skipped)} (why: metrics.json, {mode}.not_applicable)")
-        self.metrics[mode] = {"status": "complete", "file": plan.csv_names[mode], **m}
-        self.write_metrics("running")
         info = result.info
         print(f"{mode}: {self.out.path / plan.csv_names[mode]} ({info['steps']} steps, {info['wall_time_s']:.2f} s "
               f"wall, real-time factor {info['real_time_factor']:.2f})")
+        for line in summary_lines(m):
+            print(f"{mode}: {line}")
         return 0
 
     def setup_failure(self, mode, exc):
@@ -367,7 +426,8 @@ class Session:
                 self.out.write(name, data)
             self.stops.check()
 
-        written, skipped = plot_all(self.results, save, T, T0, Phi, F_max, every_step=self.plan.every == 1)
+        written, skipped = plot_all(self.results, save, T, T0, Phi, F_max, every_step=self.plan.every == 1,
+                                    context=self.context())
         for name in written:
             print(f"figure: {self.out.path / name}")
         for name, why in skipped.items():

@@ -123,7 +123,8 @@ def _sweep(args):
                  f"processes, {s.get('restarts', 0)} recycled, {s.get('retries', 0)} retried)")
     else:
         extra = " (nothing to compute)"
-    print(f"sweep: {s['points']} points: {s['ok']} ok, {s['diverged']} diverged, {s['failed']} failed{extra}")
+    classes = ", ".join(f"{n} {c}" for c, n in s["classes"].items())
+    print(f"sweep: {s['points']} points: {classes}{extra}")
     print(f"table: {s['table']}" + (f" and {s['csv']}" if s["csv"] else ""))
     if s["failed"]:
         print(f"comanip sweep: error: {s['failed']} points failed twice (status 'failed', see their message); "

@@ -9,14 +9,14 @@ samples at t_{k-1}, zero at k = 0).  The last row (t_N) repeats the held outputs
 
 import numpy as np
 from comanip.controller.interface import CONTROLLER_OUTPUTS
-from comanip.controller.parameters import make_controller
+from comanip.controller.parameters import make_controller, split_parameters
 from comanip.plant.arm import forward_kinematics
 from comanip.plant.interface import HUMAN_OUTPUTS, PLANT_OUTPUTS
 from comanip.plant.parameters import make_human, make_plant
 
 from .results import Result
 
-__all__ = ["OUTPUTS", "column_names", "simulate_closed_loop"]
+__all__ = ["OUTPUTS", "column_names", "simulate_closed_loop", "split_parameters"]
 
 # Each component's outputs in its interface table's order: the order in which the plant, the human model
 # and the controller return them, and the FMUs' (so the master's) column order.
@@ -25,17 +25,6 @@ OUTPUTS = {"Plant": tuple(PLANT_OUTPUTS), "Human": tuple(HUMAN_OUTPUTS), "Contro
 
 def column_names():
     return ["time"] + [f"{c}.{v}" for c, names in OUTPUTS.items() for v in names]
-
-
-def split_parameters(parameters):
-    """{'Plant.l1': 0.6, ...} -> {'Plant': {'l1': 0.6}, ...}."""
-    out = {"Plant": {}, "Human": {}, "Controller": {}}
-    for key, value in (parameters or {}).items():
-        comp, _, name = key.partition(".")
-        if comp not in out or not name:
-            raise KeyError(f"unknown parameter {key!r}: expected Plant.*, Human.* or Controller.*")
-        out[comp][name] = value
-    return out
 
 
 def simulate_closed_loop(
@@ -73,7 +62,7 @@ def simulate_closed_loop(
     def plant_out(t):
         q1, q2, w1, w2 = plant.state
         x, y = forward_kinematics(arm, q1, q2)
-        return (q1, q2, w1, w2, x, y, mass(t))
+        return (q1, q2, w1, w2, x, y, mass(t), *plant.exerted)
 
     # Jacobi's first step: the FMUs' outputs after initialisation (the human's target is the load)
     x0, y0 = forward_kinematics(arm, *plant.state[:2])

@@ -4,11 +4,23 @@ Each metric needs some columns (``REQUIRES``); for a system that lacks them (a
 foreign SSD) the metric is left out and ``not_applicable`` says why.  The cycle
 metrics (amplification, estimate error) also need a row at every macro step.
 
-Amplification (eqs. 28-31: the robot's force F_R averages Phi times the human's
-F_H over a cycle T): per full cycle, mean F_R / mean F_H, over the cycles whose
-|mean F_H| exceeds ``min_force`` [N].  ``amplification`` is the *median* of those
-per-cycle ratios (robust); the mean of the per-cycle ratios and the ratio of the
-means over all counted cycles are reported beside it.  The ratio of means is
+Amplification (eqs. 28-31: the robot's force averages Phi times the human's F_H
+over a cycle T), in two kinds, each per full cycle over the cycles whose |mean F_H|
+exceeds ``min_force`` [N]:
+
+* ``amplification_commanded``: mean F_R / mean F_H, F_R the force the controller
+  *commands* in its own nominal arm model (Controller.F_R_*).  With a nominal
+  model off by a factor s it is Phi / s, whatever the arm really does;
+* ``amplification_felt``: mean F_load / mean F_H, F_load the force the arm really
+  exerted on the load, m(t) x'' - F_H from the plant's true dynamics
+  (Plant.F_load_*: its mean over each step).  That is what the person is helped by.
+  The plant's F_load of the step [t_k, t_k+1] is in the row of t_k+1 (it is the
+  plant's output after that step; docs/design.md), so it is paired with the F_H of
+  row k, the force applied over the same step.
+
+Each is the *median* of the per-cycle ratios (robust); the mean of the per-cycle
+ratios and the ratio of the means over all counted cycles are reported beside it
+(``<kind>_mean_per_cycle``, ``<kind>_ratio_of_means``).  The ratio of means is
 ill-conditioned when the mean force changes sign over the run (a constant 30 kg
 load: 3.21 on x while every per-cycle ratio is about 3.00).
 """
@@ -19,21 +31,24 @@ import math
 import numpy as np
 from comanip.controller.design.jsonable import jsonable
 
-__all__ = ["REQUIRES", "cycle_indices", "mode_metrics", "per_cycle_amplification", "amplification_summary",
-           "missing_columns", "jsonable", "json_text"]
+__all__ = ["REQUIRES", "AMPLIFICATIONS", "cycle_indices", "mode_metrics", "per_cycle_amplification",
+           "amplification_summary", "error_growth", "GROWTH_SPAN_S", "missing_columns", "jsonable", "json_text"]
 
 # metric -> the columns it needs (a metric is computed only when the result has all of them)
 _F_H = ("Human.F_H_x", "Human.F_H_y")
 _TARGET = ("Plant.x", "Plant.y", "Human.x_d", "Human.y_d")
 REQUIRES = {
-    "amplification": ("Controller.F_R_x", "Controller.F_R_y", *_F_H),
+    "amplification_commanded": ("Controller.F_R_x", "Controller.F_R_y", *_F_H),
+    "amplification_felt": ("Plant.F_load_x", "Plant.F_load_y", *_F_H),
     "estimate_error": ("Controller.F_hat_x", "Controller.F_hat_y", *_F_H),
     "peak_F_H": _F_H,
     "saturated_fraction": _F_H,
     "t_within_1cm_s": _TARGET,
     "final_error_m": _TARGET,
 }
-CYCLE_METRICS = ("amplification", "estimate_error")  # need a row at every macro step
+CYCLE_METRICS = ("amplification_commanded", "amplification_felt", "estimate_error")  # need a row every macro step
+AMPLIFICATIONS = {"commanded": "Controller.F_R_{}", "felt": "Plant.F_load_{}"}  # kind -> the robot's force column
+_ROW_OF_STEP = {"commanded": 0, "felt": 1}  # rows after the row of F_H that hold the force of the same step
 
 
 def missing_columns(result, metric):
@@ -55,16 +70,18 @@ def cycle_indices(result, T, T0):
     return starts, starts + n_T0, n_T
 
 
-def per_cycle_amplification(result, T, T0, axis, min_force=1.0):
-    """Per full cycle with |mean F_H| > min_force [N]: (start times [s], mean F_R / mean F_H, mean F_R, mean F_H).
+def per_cycle_amplification(result, T, T0, axis, min_force=1.0, kind="commanded"):
+    """Per full cycle with |mean F_H| > min_force [N]: (start times [s], mean F / mean F_H, mean F, mean F_H).
 
+    ``kind``: 'commanded' (F = the controller's F_R) or 'felt' (F = the plant's F_load, module doc).
     Forces in N; the ratio is dimensionless (the paper's Phi on average, eqs. 28-31).
     """
     starts, _, n_T = cycle_indices(result, T, T0)
-    fr = result[f"Controller.F_R_{axis}"][: len(starts) * n_T].reshape(-1, n_T).mean(axis=1)
-    fh = result[f"Human.F_H_{axis}"][: len(starts) * n_T].reshape(-1, n_T).mean(axis=1)
+    n, shift = len(starts) * n_T, _ROW_OF_STEP[kind]
+    f = result[AMPLIFICATIONS[kind].format(axis)][shift: shift + n].reshape(-1, n_T).mean(axis=1)
+    fh = result[f"Human.F_H_{axis}"][:n].reshape(-1, n_T).mean(axis=1)
     keep = np.abs(fh) > min_force
-    return result.time[starts][keep], fr[keep] / fh[keep], fr[keep], fh[keep]
+    return result.time[starts][keep], f[keep] / fh[keep], f[keep], fh[keep]
 
 
 def _number(x):
@@ -73,18 +90,37 @@ def _number(x):
     return x if math.isfinite(x) else None
 
 
-def amplification_summary(result, T, T0, min_force=1.0):
-    """{'amplification': [x, y] median per cycle, 'amplification_mean_per_cycle', 'amplification_ratio_of_means',
-    'amplification_cycles': [n_x, n_y]}; None for an axis without counted cycles (dimensionless)."""
+def amplification_summary(result, T, T0, min_force=1.0, kind="commanded"):
+    """{'amplification_<kind>': [x, y] median per cycle, '..._mean_per_cycle', '..._ratio_of_means',
+    '..._cycles': [n_x, n_y], '..._min_force_N'}; None for an axis without counted cycles (dimensionless)."""
     med, mean, ratio, count = [], [], [], []
     for axis in "xy":
-        _, r, fr, fh = per_cycle_amplification(result, T, T0, axis, min_force)
+        _, r, f, fh = per_cycle_amplification(result, T, T0, axis, min_force, kind)
         count.append(int(len(r)))
         med.append(_number(np.median(r)) if len(r) else None)
         mean.append(_number(r.mean()) if len(r) else None)
-        ratio.append(_number(fr.sum() / fh.sum()) if len(r) else None)
-    return {"amplification": med, "amplification_mean_per_cycle": mean, "amplification_ratio_of_means": ratio,
-            "amplification_cycles": count, "amplification_min_force_N": float(min_force)}
+        ratio.append(_number(f.sum() / fh.sum()) if len(r) else None)
+    key = f"amplification_{kind}"
+    return {key: med, f"{key}_mean_per_cycle": mean, f"{key}_ratio_of_means": ratio, f"{key}_cycles": count,
+            f"{key}_min_force_N": float(min_force)}
+
+
+GROWTH_SPAN_S = 0.5  # the estimate error's envelope: its max over the last span against the span before [s]
+
+
+def error_growth(times, error, span=GROWTH_SPAN_S):
+    """{'estimate_error_last_N': max |F_hat - F_H| at the window ends over the last ``span`` s [N],
+    'estimate_error_before_N': the same over the ``span`` s before [N], 'estimate_error_growth': their ratio}:
+    above 1, the error's envelope grows at the end of the run (a loop too slow to diverge within the
+    horizon).  None where there is no estimate or the run is shorter than 2 ``span``."""
+    none = {"estimate_error_last_N": None, "estimate_error_before_N": None, "estimate_error_growth": None}
+    if error is None or len(times) < 2 or times[-1] - times[0] < 2 * span:
+        return none
+    end = times[-1]
+    last = error[times > end - span].max()
+    before = error[(times > end - 2 * span) & (times <= end - span)].max()
+    return {"estimate_error_last_N": _number(last), "estimate_error_before_N": _number(before),
+            "estimate_error_growth": _number(last / before) if before > 0 else None}
 
 
 def mode_metrics(result, T, T0, F_max, min_force=1.0, every_step=True):
@@ -109,8 +145,9 @@ def mode_metrics(result, T, T0, F_max, min_force=1.0, every_step=True):
             return True
         return False
 
-    if applies("amplification"):
-        out.update(amplification_summary(result, T, T0, min_force))
+    for kind in AMPLIFICATIONS:
+        if applies(f"amplification_{kind}"):
+            out.update(amplification_summary(result, T, T0, min_force, kind))
     if applies("estimate_error"):
         _, ends, _ = cycle_indices(result, T, T0)
         fh = np.column_stack([result["Human.F_H_x"][ends], result["Human.F_H_y"][ends]])
@@ -123,6 +160,7 @@ def mode_metrics(result, T, T0, F_max, min_force=1.0, every_step=True):
         else:  # compensation only: no estimate
             out["estimate_error_mean"] = out["estimate_error_max"] = None
         out["cycles_counted"] = int(keep.sum())
+        out.update(error_growth(result.time[ends], np.hypot(*(est - fh).T) if np.any(est != 0.0) else None))
     if applies("peak_F_H"):
         out["peak_F_H"] = [_number(np.abs(result[c]).max()) for c in _F_H]
     if applies("saturated_fraction"):

@@ -6,7 +6,7 @@ metrics.json's numbers back::
 
     import comanip
     outcome = comanip.simulate(mode="es", stop_time=2.0, parameters={"Controller.Phi": 2.0})
-    outcome.metrics["es"]["amplification"]      # per-cycle median of mean F_R / mean F_H, x and y
+    outcome.metrics["es"]["amplification_commanded"]      # per-cycle median of mean F_R / mean F_H, x and y
     outcome.results["es"]["Plant.x"]            # the load's x [m] at every macro step
 
 It raises ``UserError`` (a bad value or file, one line) before anything runs, and

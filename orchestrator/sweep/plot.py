@@ -1,39 +1,57 @@
 """Figures of a sweep's table (``comanip sweep plot TABLE``).
 
 One figure, one panel per metric column (a per-axis metric: its x and y
-panels side by side):
+panels side by side, on one colour scale):
 
 * two axes on a grid: a heat map, one equal cell per grid value (the median over any other axes), values
-  written in the cells of small grids; cells where a point diverged are
-  hatched, and the **stability boundary** is drawn as a thick line along the
-  edges between diverged and stable cells; failed cells are left blank;
-* two axes not on a grid (sampled): a scatter coloured by the metric,
-  diverged points as black crosses;
-* one axis: the median against the axis with bands (the range and the 25-75 %
-  range over the other axes), the x values where a point diverged shaded red.
+  written in the cells of small grids.  Every point has a class (``classes``: stable, saturated,
+  growing, diverged, failed); a cell whose points are not all stable shows its worst class as a
+  hatch of its own, and the **edge of the stable region** is drawn as a thick line between stable
+  cells and the others; failed cells are grey;
+* two axes not on a grid (sampled): a scatter coloured by the metric, each class but stable with a
+  marker of its own;
+* one axis: the median against the axis with bands (the range and the 25-75 % range over the other
+  axes), the x values where a point is not stable shaded by its worst class.
+
+Axes carry their units (the table's metadata), and the title says what the points share: the mode and
+the scheme, unless they are axes themselves.
 """
 
 import math
 from collections import defaultdict
 from pathlib import Path
 
+from .classes import CLASSES, DIVERGED, FAILED, GROWING, SATURATED, STABLE
 from .table import BOOKKEEPING, read_rows
 
-__all__ = ["plot_table", "PlotError", "LABELS", "DEFAULT_METRICS"]
+__all__ = ["plot_table", "PlotError", "LABELS", "DEFAULT_METRICS", "CLASS_STYLES"]
 
-DEFAULT_METRICS = ("amplification", "peak_F_H")
+DEFAULT_METRICS = ("amplification_felt", "peak_F_H")
 LABELS = {
-    "amplification": "amplification (median over cycles of F_R / F_H)",
-    "amplification_ratio_of_means": "amplification (mean F_R / mean F_H)",
-    "amplification_mean_per_cycle": "amplification (mean over cycles of F_R / F_H)",
+    "amplification_felt": "felt amplification: median over cycles of mean F_load / mean F_H [-]",
+    "amplification_felt_ratio_of_means": "felt amplification: mean F_load / mean F_H [-]",
+    "amplification_felt_mean_per_cycle": "felt amplification: mean over cycles of F_load / F_H [-]",
+    "amplification_commanded": "commanded amplification: median over cycles of mean F_R / mean F_H [-]",
+    "amplification_commanded_ratio_of_means": "commanded amplification: mean F_R / mean F_H [-]",
+    "amplification_commanded_mean_per_cycle": "commanded amplification: mean over cycles of F_R / F_H [-]",
     "peak_F_H": "peak |F_H| [N]",
     "saturated_fraction": "time at the human's force limit [fraction]",
-    "estimate_error_mean": "estimate error at window ends (mean, relative)",
-    "estimate_error_max": "estimate error at window ends (max, relative)",
+    "estimate_error_mean": "estimate error at window ends (mean, relative) [-]",
+    "estimate_error_max": "estimate error at window ends (max, relative) [-]",
+    "estimate_error_growth": "estimate error growth over the last second [-]",
+    "floquet_radius": "full-cycle spectral radius at the final mass [-]",
     "t_within_1cm_s": "time to within 1 cm of the target [s]",
     "final_error_m": "final position error [m]",
     "wall_s": "wall time of the point [s]",
 }
+# class -> (hatch, edge colour, scatter marker, curve shading); stable has none
+CLASS_STYLES = {
+    SATURATED: ("//", "tab:orange", "s", "tab:orange"),
+    GROWING: ("..", "tab:purple", "^", "tab:purple"),
+    DIVERGED: ("xx", "0.15", "x", "red"),
+    FAILED: (None, "0.5", "D", "0.6"),
+}
+_WORST = {c: i for i, c in enumerate(CLASSES)}  # stable < saturated < growing < diverged < failed
 
 
 class PlotError(ValueError):
@@ -48,8 +66,21 @@ def _label(column):
     return LABELS.get(column, column)
 
 
+def _axis_label(name, units):
+    unit = (units or {}).get(name)
+    return f"{name} [{unit}]" if unit else name
+
+
 def _numeric(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _class(row):
+    return row.get("class") or {"ok": STABLE, "diverged": DIVERGED}.get(row.get("status"), FAILED)
+
+
+def _worst(classes):
+    return max(classes, key=lambda c: _WORST.get(c, len(CLASSES))) if classes else None
 
 
 def _metric_columns(rows, metrics, path, inputs=()):
@@ -61,7 +92,7 @@ def _metric_columns(rows, metrics, path, inputs=()):
         elif f"{m}_x" in columns and f"{m}_y" in columns:
             out.append([f"{m}_x", f"{m}_y"])
         else:
-            skip = set(inputs) | set(BOOKKEEPING) - {"wall_s"}
+            skip = set(inputs) | set(BOOKKEEPING) - {"wall_s", "floquet_radius"}
             numeric = sorted(c for c in columns - skip if any(_numeric(r.get(c)) for r in rows))
             raise PlotError(f"{path}: no metric {m!r} (numeric columns: {', '.join(numeric)})")
     return out
@@ -110,6 +141,25 @@ def _colour_limits(values):
     return lo, hi
 
 
+def _valued(rows, column):
+    """The rows that have a value of ``column`` to show: those whose run ended (not failed, not diverged)."""
+    return [r for r in rows if _class(r) not in (FAILED, DIVERGED) and _numeric(r.get(column))]
+
+
+def _title(meta, path, n_rows, complete):
+    settings, axes = meta.get("settings", {}), set(meta.get("axes") or [])
+    shared = []
+    for key in ("mode", "scheme"):
+        if key not in axes and settings.get(key):
+            shared.append(f"{key} {settings[key]}")
+    shared.append(f"{settings.get('stop_time', '?')} s")
+    if settings.get("in_process"):
+        shared.append("in-process")
+    n = meta.get("points", n_rows)
+    return (f"{Path(meta.get('spec_path', path)).name}: {n_rows} of {n} points" + ("" if complete else " (partial)")
+            + "; " + ", ".join(shared))
+
+
 def plot_table(path, metrics=None, x=None, y=None, out=None):
     """Draw the figure of a table (or a journal: its finished points); returns the PNG path."""
     import matplotlib
@@ -120,6 +170,7 @@ def plot_table(path, metrics=None, x=None, y=None, out=None):
     path = Path(path)
     meta, rows, complete = read_rows(path)
     axes = list(meta.get("axes") or [])
+    units = meta.get("units") or {}
     if not rows:
         raise PlotError(f"{path}: no points yet")
     for name, what in ((x, "--x"), (y, "--y")):
@@ -133,26 +184,22 @@ def plot_table(path, metrics=None, x=None, y=None, out=None):
         raise PlotError(f"--x and --y are both {x}")
     groups = _metric_columns(rows, metrics or DEFAULT_METRICS, path, list(meta.get("inputs") or []) + axes)
     ncols = max(len(g) for g in groups)
-    fig, grid = plt.subplots(len(groups), ncols, figsize=(5.2 * ncols, 4.2 * len(groups)), squeeze=False)
+    fig, grid = plt.subplots(len(groups), ncols, figsize=(5.6 * ncols, 4.6 * len(groups)), squeeze=False)
     for i, group in enumerate(groups):
+        limits = _colour_limits([r[c] for c in group for r in _valued(rows, c)])  # one scale for x and y
         for j in range(ncols):
             ax = grid[i][j]
             if j >= len(group):
                 ax.axis("off")
                 continue
             if y is None:
-                _curve(ax, rows, x, group[j])
+                _curve(ax, rows, x, group[j], units)
             else:
-                _map(fig, ax, rows, x, y, group[j])
-    settings = meta.get("settings", {})
-    n = meta.get("points", len(rows))
-    title = (f"{Path(meta.get('spec_path', path)).name}: {len(rows)} of {n} points"
-             + ("" if complete else " (partial)") + f"; {settings.get('mode', '')}, {settings.get('scheme', '')}, "
-             f"{settings.get('stop_time', '?')} s" + (", in-process" if settings.get("in_process") else ""))
-    fig.suptitle(title, fontsize=10)
+                _map(fig, ax, rows, x, y, group[j], limits, units)
+    fig.suptitle(_title(meta, path, len(rows), complete), fontsize=10)
     fig.tight_layout()
     out = Path(out) if out else path.with_name(path.name.split(".")[0] + ".png")
-    fig.savefig(out, dpi=80)
+    fig.savefig(out, dpi=90)
     plt.close(fig)
     return out
 
@@ -161,15 +208,14 @@ def _tick(v):
     return f"{v:.4g}" if _numeric(v) else str(v)
 
 
-def _curve(ax, rows, x, column):
+def _curve(ax, rows, x, column, units):
     distinct, pos, categorical = _positions([r[x] for r in rows])
     by = defaultdict(list)
-    diverged = set()
+    classes = defaultdict(set)
     for r in rows:
-        if r.get("status") == "diverged":
-            diverged.add(r[x])
-        elif r.get("status") == "ok" and _numeric(r.get(column)):
-            by[r[x]].append(r[column])
+        classes[r[x]].add(_class(r))
+    for r in _valued(rows, column):
+        by[r[x]].append(r[column])
     xs = [pos[v] for v in distinct if by.get(v)]
     if xs:
         med = [_median(by[v]) for v in distinct if by.get(v)]
@@ -182,90 +228,105 @@ def _curve(ax, rows, x, column):
             ax.fill_between(xs, q1, q3, color="C0", alpha=0.3, lw=0, label="25-75 %")
         ax.plot(xs, med, "o-", color="C0", ms=3, label="median")
     edges = _edges([pos[v] for v in distinct]) if not categorical else [i - 0.5 for i in range(len(distinct) + 1)]
-    first = True
+    labelled = set()
     for k, v in enumerate(distinct):
-        if v in diverged:
-            ax.axvspan(edges[k], edges[k + 1], color="red", alpha=0.15, lw=0,
-                       label="a point diverged" if first else None)
-            first = False
+        worst = _worst(classes[v] - {STABLE})
+        if worst is not None:
+            ax.axvspan(edges[k], edges[k + 1], color=CLASS_STYLES[worst][3], alpha=0.18, lw=0,
+                       label=f"a point {worst}" if worst not in labelled else None)
+            labelled.add(worst)
     if categorical:
         ax.set_xticks(range(len(distinct)), [_tick(v) for v in distinct])
-    ax.set_xlabel(x)
-    ax.set_ylabel(_label(column))
+    ax.set_xlabel(_axis_label(x, units))
+    ax.set_ylabel(_label(column), fontsize=8)
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)
 
 
-def _map(fig, ax, rows, x, y, column):
+def _map(fig, ax, rows, x, y, column, limits, units):
     xd, xpos, xcat = _positions([r[x] for r in rows])
     yd, ypos, ycat = _positions([r[y] for r in rows])
     cells = defaultdict(list)
     for r in rows:
         cells[(r[x], r[y])].append(r)
     on_grid = len(xd) * len(yd) <= 4 * len(rows) and len(cells) == len(xd) * len(yd) and len(xd) > 1 < len(yd)
-    values = [r[column] for r in rows if r.get("status") == "ok" and _numeric(r.get(column))]
-    vmin, vmax = _colour_limits(values)
+    vmin, vmax = limits
     if not on_grid:
-        ok = [r for r in rows if r.get("status") == "ok" and _numeric(r.get(column))]
+        ok = _valued(rows, column)
         sc = ax.scatter([xpos[r[x]] for r in ok], [ypos[r[y]] for r in ok], c=[r[column] for r in ok],
                         vmin=vmin, vmax=vmax, cmap="viridis", s=30)
-        bad = [r for r in rows if r.get("status") == "diverged"]
-        if bad:
-            ax.scatter([xpos[r[x]] for r in bad], [ypos[r[y]] for r in bad], marker="x", color="k", s=30,
-                       label="diverged")
+        for cls, (_, colour, marker, _) in CLASS_STYLES.items():
+            bad = [r for r in rows if _class(r) == cls]
+            if bad:
+                ax.scatter([xpos[r[x]] for r in bad], [ypos[r[y]] for r in bad], marker=marker, facecolors="none"
+                           if marker not in ("x",) else colour, edgecolors=colour, s=40, label=cls)
+        if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-        fig.colorbar(sc, ax=ax, extend="both", label=_label(column))
+        fig.colorbar(sc, ax=ax, extend="both")
     else:
-        import numpy as np
-
-        # one equal cell per grid value (grids are often uneven: 2, 4, 6, 10, 20 kg), labelled with it
-        xc, yc = list(range(len(xd))), list(range(len(yd)))
-        xe, ye = [i - 0.5 for i in range(len(xd) + 1)], [i - 0.5 for i in range(len(yd) + 1)]
+        _grid_map(fig, ax, cells, xd, yd, column, vmin, vmax)
         xcat = ycat = True
-        z = np.full((len(yd), len(xd)), np.nan)
-        div = np.zeros((len(yd), len(xd)), dtype=bool)
-        for (vx, vy), rs in cells.items():
-            i, j = yd.index(vy), xd.index(vx)
-            good = [r[column] for r in rs if r.get("status") == "ok" and _numeric(r.get(column))]
-            if good:
-                z[i, j] = _median(good)
-            div[i, j] = any(r.get("status") == "diverged" for r in rs)
-        mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z), vmin=vmin, vmax=vmax, cmap="viridis", shading="flat")
-        fig.colorbar(mesh, ax=ax, extend="both", label=_label(column))
-        for i in range(len(yd)):
-            for j in range(len(xd)):
-                if div[i, j]:
-                    ax.fill([xe[j], xe[j + 1], xe[j + 1], xe[j]], [ye[i], ye[i], ye[i + 1], ye[i + 1]],
-                            facecolor="none", edgecolor="0.35", hatch="xx", lw=0)
-                elif len(xd) <= 14 and len(yd) <= 14 and not np.isnan(z[i, j]):
-                    dark = (z[i, j] - vmin) / ((vmax - vmin) or 1) < 0.55
-                    ax.text(xc[j], yc[i], f"{z[i, j]:.3g}", ha="center", va="center", fontsize=6,
-                            color="w" if dark else "k")
-        first = True
-        for i in range(len(yd)):  # the stability boundary: the edges between diverged and stable cells
-            for j in range(len(xd)):
-                if j + 1 < len(xd) and div[i, j] != div[i, j + 1]:
-                    ax.plot([xe[j + 1]] * 2, [ye[i], ye[i + 1]], color="red", lw=2.5,
-                            label="stability boundary" if first else None)
-                    first = False
-                if i + 1 < len(yd) and div[i, j] != div[i + 1, j]:
-                    ax.plot([xe[j], xe[j + 1]], [ye[i + 1]] * 2, color="red", lw=2.5,
-                            label="stability boundary" if first else None)
-                    first = False
-        if div.any():
-            from matplotlib.patches import Patch
-
-            handles, labels = ax.get_legend_handles_labels()
-            handles.append(Patch(facecolor="none", edgecolor="0.35", hatch="xx"))
-            labels.append("diverged")
-            ax.legend(handles, labels, fontsize=7, loc="best")
-        ax.set_xlim(xe[0], xe[-1])
-        ax.set_ylim(ye[0], ye[-1])
     if xcat:
         ax.set_xticks(range(len(xd)), [_tick(v) for v in xd])
     if ycat:
         ax.set_yticks(range(len(yd)), [_tick(v) for v in yd])
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
-    ax.set_title(_label(column), fontsize=9)
+    ax.set_xlabel(_axis_label(x, units))
+    ax.set_ylabel(_axis_label(y, units))
+    ax.set_title(_label(column), fontsize=8.5)
+
+
+def _grid_map(fig, ax, cells, xd, yd, column, vmin, vmax):
+    """A heat map of one equal cell per grid value (grids are often uneven: 2, 4, 6, 10, 20 kg)."""
+    import numpy as np
+    from matplotlib.patches import Patch
+
+    xe, ye = [i - 0.5 for i in range(len(xd) + 1)], [i - 0.5 for i in range(len(yd) + 1)]
+    z = np.full((len(yd), len(xd)), np.nan)
+    worst = np.full((len(yd), len(xd)), None, dtype=object)
+    for (vx, vy), rs in cells.items():
+        i, j = yd.index(vy), xd.index(vx)
+        good = [r[column] for r in _valued(rs, column)]
+        if good:
+            z[i, j] = _median(good)
+        worst[i, j] = _worst({_class(r) for r in rs})
+    mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z), vmin=vmin, vmax=vmax, cmap="viridis", shading="flat")
+    fig.colorbar(mesh, ax=ax, extend="both")
+    small = len(xd) <= 14 and len(yd) <= 14
+    seen = set()
+    for i in range(len(yd)):
+        for j in range(len(xd)):
+            cls = worst[i, j]
+            box = ([xe[j], xe[j + 1], xe[j + 1], xe[j]], [ye[i], ye[i], ye[i + 1], ye[i + 1]])
+            if cls == FAILED:
+                ax.fill(*box, facecolor="0.85", edgecolor="0.6", lw=0.5)
+            elif cls in CLASS_STYLES:
+                hatch, colour, _, _ = CLASS_STYLES[cls]
+                ax.fill(*box, facecolor="none", edgecolor=colour, hatch=hatch, lw=0)
+            if cls is not None and cls != STABLE:
+                seen.add(cls)
+            if small and not np.isnan(z[i, j]):
+                level = (z[i, j] - vmin) / ((vmax - vmin) or 1)
+                ax.text(j, i, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=7.5, fontweight="bold",
+                        color="w" if level < 0.55 else "k")
+    first = True
+    stable = worst == STABLE
+    for i in range(len(yd)):  # the edge of the stable region: between stable cells and the others
+        for j in range(len(xd)):
+            for di, dj in ((0, 1), (1, 0)):
+                a, b = i + di, j + dj
+                if a < len(yd) and b < len(xd) and stable[i, j] != stable[a, b]:
+                    xs = [xe[j + 1]] * 2 if dj else [xe[j], xe[j + 1]]
+                    ys = [ye[i], ye[i + 1]] if dj else [ye[i + 1]] * 2
+                    ax.plot(xs, ys, color="red", lw=2.5, label="edge of the stable region" if first else None)
+                    first = False
+    handles, labels = ax.get_legend_handles_labels()
+    for cls in CLASSES:
+        if cls in seen:
+            hatch, colour, _, _ = CLASS_STYLES[cls]
+            handles.append(Patch(facecolor="0.85" if cls == FAILED else "none", edgecolor=colour, hatch=hatch))
+            labels.append(cls)
+    if handles:
+        ax.legend(handles, labels, fontsize=7, loc="best")
+    ax.set_xlim(xe[0], xe[-1])
+    ax.set_ylim(ye[0], ye[-1])

@@ -28,6 +28,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .classes import CLASSES, FAILED, RULE, point_class
 from .spec import MODES, SpecError
 from .table import Journal, TableError, flatten_row, paths_for, read_journal, read_table, write_table
 
@@ -77,6 +78,21 @@ def _parameters(fmus):
             if v.causality == "parameter"}
 
 
+def _units(spec, columns, variables):
+    """{input column: its unit} for the figures: a parameter's unit; a scale factor '1'; mode, scheme none."""
+    axes = {a.name: a for a in spec.axes}
+    out = {}
+    for c in columns:
+        a = axes.get(c)
+        if c in variables:
+            out[c] = getattr(variables[c], "unit", None)
+        elif a is not None and a.scale and not a.set:
+            out[c] = "1"
+        elif a is not None and a.set and a.set[0] in variables:
+            out[c] = getattr(variables[a.set[0]], "unit", None)
+    return out
+
+
 def prepare(spec, options):
     """The Plan of a spec: every point's task and inputs; a UserError (SpecError) for anything wrong in it.
 
@@ -112,6 +128,9 @@ def prepare(spec, options):
         scale_from = {k: start_value(v) for k, v in variables.items() if start_value(v) is not None}
         scale_from.update((k, s.value) for k, s in settings.items())
         connected = {(c.end_element, c.end_connector) for c in system.connections}
+        # the full-cycle spectral radius per point, where the system is comanip's own loop
+        floquet = {c: f.md.coSimulation.modelIdentifier for c, f in fmus.items()} == {
+            "Plant": "ComanipPlant", "Human": "ComanipHuman", "Controller": "ComanipController"}
         derived = [t for a in spec.axes for t in a.targets if t != a.name]
         input_columns = [a.name for a in spec.axes] + [t for t in derived if t not in {a.name for a in spec.axes}]
         tasks, inputs = [], []
@@ -125,18 +144,20 @@ def prepare(spec, options):
             if "Controller" in system.components and "Controller.mode" not in spec.fixed:
                 params["Controller.mode"] = MODES[run_settings["mode"]]
             tasks.append({"point": i, "params": params, "scheme": run_settings["scheme"], "stop_time": stop,
-                          "step": step, "in_process": options.in_process})
+                          "step": step, "in_process": options.in_process, "floquet": floquet})
             inputs.append({**point, **{t: assigned[t] for t in derived}})
+        units = _units(spec, input_columns, variables)
         fingerprint = spec.fingerprint(extra={"in_process": options.in_process, "system": str(system_path),
                                               "ssv": [str(s) for s in options.ssv]})
         digest, payload = system_payload(system, with_fmus=not options.in_process)
     for t in tasks:
         t["digest"] = digest
     meta = {"fingerprint": fingerprint, "spec_path": str(spec.path), "spec": spec.text, "system": str(system_path),
-            "points": len(tasks), "axes": [a.name for a in spec.axes], "inputs": input_columns,
+            "points": len(tasks), "axes": [a.name for a in spec.axes], "inputs": input_columns, "units": units,
             "settings": {"mode": spec.mode, "scheme": spec.scheme, "stop_time": stop, "step": step,
                          "in_process": options.in_process},
-            "fixed": spec.fixed, "base": {k: v for k, v in base.items() if isinstance(v, (int, float, str))}}
+            "fixed": spec.fixed, "base": {k: v for k, v in base.items() if isinstance(v, (int, float, str))},
+            "classes": {"names": list(CLASSES), "rule": RULE}}
     return Plan(spec, tasks, inputs, input_columns, fingerprint, meta, digest, payload)
 
 
@@ -188,7 +209,8 @@ def run_sweep(spec, options):
     rows = _existing(plan, options)
     todo = [t for t in plan.tasks if rows.get(t["point"], {}).get("status") not in ("ok", "diverged")]
     summary = {"points": len(plan.tasks), "computed": 0, "todo": len(todo), "table": table, "csv": None}
-    header = {k: plan.meta[k] for k in ("fingerprint", "spec_path", "system", "points", "axes", "inputs")}
+    header = {k: plan.meta[k] for k in ("fingerprint", "spec_path", "system", "points", "axes", "inputs", "units",
+                                        "settings")}
     if todo:
         journal = Journal(journal_path, header)
         done_before = len(plan.tasks) - len(todo)
@@ -210,8 +232,9 @@ def run_sweep(spec, options):
     write_table(table, list(rows.values()), plan.meta, first=start_cols, csv=csv if options.csv else None)
     journal_path.unlink(missing_ok=True)
     summary["csv"] = csv if options.csv else None
-    counts = collections.Counter(r["status"] for r in rows.values())
-    summary.update(ok=counts["ok"], diverged=counts["diverged"], failed=counts["failed"])
+    counts = collections.Counter(r.get("class") or point_class(r["status"], None) for r in rows.values())
+    summary["classes"] = {c: counts[c] for c in CLASSES}
+    summary["failed"] = counts[FAILED]
     return summary
 
 
@@ -303,10 +326,10 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
 
         def record(row):
             on_row(row)
-            counts[row["status"]] += 1
+            counts[row.get("class") or row["status"]] += 1
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(ok=counts["ok"], diverged=counts["diverged"], failed=counts["failed"], refresh=False)
+                bar.set_postfix({c: counts[c] for c in CLASSES if counts[c]}, refresh=False)
 
         while queue or inflight:
             for addr, fut in list(restarts.items()):

@@ -10,7 +10,8 @@ the table and the journal and computes only the points with no row or a failed
 one.
 
 Columns: ``point``, the inputs (each axis, then the parameters a derived axis
-sets), ``status``, ``message``, ``attempts``, every metric (a per-axis pair
+sets), ``status`` (how the run ended: ok, diverged, failed), ``class`` (stable,
+saturated, growing, diverged, failed: ``classes``), ``message``, ``attempts``, every metric (a per-axis pair
 [x, y] as ``name_x``, ``name_y``), ``t_end_s``, ``wall_s``, ``worker``,
 ``worker_pid``, ``worker_points``.  The spec, its fingerprint and the fixed
 settings are in the Parquet metadata (key ``comanip.sweep``).
@@ -21,13 +22,15 @@ import math
 import os
 from pathlib import Path
 
+from .classes import point_class
+
 __all__ = ["Journal", "flatten_row", "read_rows", "write_table", "read_table", "paths_for", "TableError",
            "META_KEY", "JOURNAL_VERSION", "BOOKKEEPING"]
 
 META_KEY = b"comanip.sweep"
 JOURNAL_VERSION = 1
-BOOKKEEPING = ("point", "status", "message", "attempts", "t_end_s", "wall_s", "worker", "worker_pid",
-               "worker_points")
+BOOKKEEPING = ("point", "status", "class", "message", "attempts", "floquet_radius", "t_end_s", "wall_s", "worker",
+               "worker_pid", "worker_points")
 
 
 class TableError(ValueError):
@@ -51,6 +54,7 @@ def flatten_row(row, inputs):
     out = {"point": row["point"]}
     out.update(inputs)
     out["status"], out["message"], out["attempts"] = row["status"], row.get("message", ""), row.get("attempts", 1)
+    out["class"] = row.get("class") or point_class(row["status"], row.get("metrics"))
     for key, value in (row.get("metrics") or {}).items():
         name = key if key not in BOOKKEEPING and key not in inputs else f"metric.{key}"
         if isinstance(value, (list, tuple)):
@@ -62,7 +66,7 @@ def flatten_row(row, inputs):
                 out[f"{name}.{k}"] = _clean(v)
         else:
             out[name] = _clean(value)
-    for key in BOOKKEEPING[4:]:
+    for key in BOOKKEEPING[5:]:
         out[key] = _clean(row.get(key))
     return out
 

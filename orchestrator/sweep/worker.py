@@ -156,6 +156,22 @@ def _simulate(task, params):
             sim.close()
 
 
+def floquet_radius(params, scheme):
+    """The spectral radius of the full-cycle monodromy (``comanip design floquet``) at the point's final mass, its
+    host delay (this master: 0 Gauss-Seidel, 1 Jacobi) and its controller; None if it cannot be computed."""
+    from comanip.controller.design.floquet import LoopSpec, spectral_radius
+    from comanip.plant.parameters import PLANT_PARAMETERS
+
+    D = 1 if scheme == "jacobi" else 0
+    mass = params.get("Plant.m_final", PLANT_PARAMETERS["m_final"][0])
+    own = {k: v for k, v in params.items() if k.partition(".")[0] in ("Plant", "Human", "Controller")}
+    try:
+        spec = LoopSpec(m=mass, D=D, D_hat=int(params.get("Controller.delay_steps", D)), parameters=own)
+        return spectral_radius(spec)
+    except (ArithmeticError, ValueError, KeyError, TypeError):  # a loop or parameters it cannot linearise
+        return None
+
+
 def run_point(task):
     """Co-simulate one point; returns its row {point, status, message, metrics..., wall_s, worker, worker_pid}.
 
@@ -166,6 +182,7 @@ def run_point(task):
 
     from ..errors import SimulationError
     from ..scenario.run import run_metrics
+    from .classes import point_class
 
     start = time.perf_counter()
     _fault_injection(task["point"])
@@ -193,6 +210,9 @@ def run_point(task):
             row["t_end_s"] = exc.time
     except Exception as exc:  # anything else is this point's failure, not the sweep's
         row["status"], row["message"] = "failed", f"{type(exc).__name__}: {exc}"
+    row["class"] = point_class(row["status"], row["metrics"])
+    if task.get("floquet"):
+        row["floquet_radius"] = floquet_radius(params, task["scheme"])
     row["wall_s"] = time.perf_counter() - start
     row["worker"] = _worker_name()
     row["worker_pid"] = os.getpid()

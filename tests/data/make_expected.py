@@ -31,6 +31,7 @@ TOLERANCES = {
     "Plant.q1": 1e-12, "Plant.q2": 1e-12, "Plant.x": 1e-12, "Plant.y": 1e-12,  # rad, m
     "Plant.dq1": 1e-10, "Plant.dq2": 1e-10,  # rad/s
     "Plant.m_load": 1e-12,  # kg
+    "Plant.F_load_x": 1e-8, "Plant.F_load_y": 1e-8,  # N (a velocity difference over h: rounding amplified 1e4-fold)
     "Human.F_H_x": 1e-9, "Human.F_H_y": 1e-9, "Human.x_d": 1e-12, "Human.y_d": 1e-12,  # N, m
     "Controller.tau1": 1e-8, "Controller.tau2": 1e-8,  # N m (backward differences amplify rounding 1e4-fold)
     "Controller.F_hat_x": 1e-8, "Controller.F_hat_y": 1e-8, "Controller.F_R_x": 1e-8, "Controller.F_R_y": 1e-8,

@@ -1,0 +1,49 @@
+"""The class of a sweep point: one rule, from how its run ended and its metrics (docs/sweep.md, "Classes").
+
+In order, the first that holds:
+
+* ``failed``: the run did not start or stopped for any reason but a fault of the loop (a refused
+  parameter, a missing FMU, a crash): nothing is known about the loop;
+* ``diverged``: the loop left its bounds (the controller's |F_hat| <= 10 F_H_max or its torque bound,
+  a non-finite state): the FMU stopped the run with a ``diverged`` fault;
+* ``growing``: the run ended, but the estimate error |F_hat - F_H| at the window ends grew over its
+  end: its max over the last ``GROWTH_SPAN_S`` = 0.5 s exceeds the max over the 0.5 s before
+  (``estimate_error_growth`` > ``GROWTH_RATIO``) and ``GROWTH_FLOOR_N`` (a settled error wanders
+  below that): an unstable loop too slow to diverge within the horizon;
+* ``saturated``: the human was at its force limit F_max for more than ``SATURATED_SHARE`` of the
+  steps: the person could not push as the loop demanded (an unstable loop held by the saturation
+  looks like this: bounded, far off);
+* ``stable``: none of these.
+
+A baseline run (no estimate) is never ``growing``.  The thresholds are module constants, stated in
+the table's metadata.
+"""
+
+from ..cosim.metrics import GROWTH_SPAN_S
+
+__all__ = ["CLASSES", "STABLE", "SATURATED", "GROWING", "DIVERGED", "FAILED", "point_class", "RULE",
+           "SATURATED_SHARE", "GROWTH_RATIO", "GROWTH_FLOOR_N"]
+
+STABLE, SATURATED, GROWING, DIVERGED, FAILED = "stable", "saturated", "growing", "diverged", "failed"
+CLASSES = (STABLE, SATURATED, GROWING, DIVERGED, FAILED)
+SATURATED_SHARE = 0.01  # of the run's steps with |F_H| at F_max on either axis
+GROWTH_RATIO = 1.0
+GROWTH_FLOOR_N = 0.05  # [N]
+RULE = {"saturated_share": SATURATED_SHARE, "growth_span_s": GROWTH_SPAN_S, "growth_ratio": GROWTH_RATIO,
+        "growth_floor_N": GROWTH_FLOOR_N}
+
+
+def point_class(status, metrics):
+    """The class of a point whose run ended with ``status`` ('ok', 'diverged', 'failed') and gave ``metrics``."""
+    if status == "failed":
+        return FAILED
+    if status == "diverged":
+        return DIVERGED
+    metrics = metrics or {}
+    growth, last = metrics.get("estimate_error_growth"), metrics.get("estimate_error_last_N")
+    if growth is not None and last is not None and growth > GROWTH_RATIO and last > GROWTH_FLOOR_N:
+        return GROWING
+    share = metrics.get("saturated_fraction")
+    if share is not None and share > SATURATED_SHARE:
+        return SATURATED
+    return STABLE
