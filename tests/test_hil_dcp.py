@@ -292,9 +292,9 @@ def test_the_bridge_refuses_bad_dcp_parameters_itself(fmus, name, value, words):
     with pytest.raises(FMICallException, match="status 3"):
         Driven(fmus["ComanipBridge"], f"bridge_{name}", parameters=params)
     # the failed instance's messages, in the log sink its callbacks fed (tests/fmu_driver.Driven)
-    texts = [m for (instance, log) in master._LOG_SINKS.values() if instance == f"bridge_{name}"
-             for (_, s, m) in log if s == 3]
-    assert any(words in t for t in texts), texts
+    errors = [m for (instance, log) in master._LOG_SINKS.values() if instance == f"bridge_{name}"
+              for m in log if m.status == 3]
+    assert any(words in m.text and m.category == "comanip.parameter" for m in errors), errors
 
 
 def test_a_dcpx_without_the_controllers_variables_is_refused_naming_it(tmp_path, fmus):
