@@ -83,6 +83,8 @@ def test_the_readme_claims_table_is_what_the_run_shows(run):
     assert es["amplification_commanded_mean_per_cycle"] == pytest.approx([mean_x, mean_y], abs=_digits(mean_x))
     assert es["amplification_commanded_ratio_of_means"] == pytest.approx([ratio_x, ratio_y], abs=_digits(ratio_x))
     assert base["amplification_commanded"] == [0.0, 0.0]
+    felt_x, felt_y = _numbers(r"felt, .*?\*\*([\d.]+) \(x\), ([\d.]+) \(y\)\*\*", _row("amplification"))
+    assert es["amplification_felt"] == pytest.approx([felt_x, felt_y], abs=_digits(felt_x))
 
     # the estimate and the set point
     err_mean, err_max, counted = _numbers(r"mean ([\d.]+) %, max ([\d.]+) % \((\d+) cycles", _row("the estimate"))

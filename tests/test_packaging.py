@@ -135,3 +135,17 @@ def test_the_wheel_runs_outside_the_source_tree_in_a_fresh_virtual_environment(d
                           "o.applied['es']['Controller.Phi'])"], cwd=work, env=env, capture_output=True, text=True,
                          timeout=300)
     assert "RESULT ['es'] {'value': 2.0, 'source': \"parameters['Controller.Phi']\"}" in api.stdout, api.stderr
+
+
+def test_the_readme_python_example_runs(fmus):
+    """README, "From Python": the block as it stands (2 s of the paper scenario with Phi = 2)."""
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    (block,) = re.findall(r"^```python\n(.*?)^```", text, re.S | re.M)
+    scope = {}
+    exec(compile(block, "README.md", "exec"), scope)  # noqa: S102 - the README's own example
+    outcome = scope["outcome"]
+    assert outcome.plan.modes == ["es"] and outcome.applied["es"]["Controller.Phi"]["value"] == 2.0
+    assert outcome.metrics["es"]["amplification_felt"] == pytest.approx([2.0, 2.0], abs=0.1)
+    assert len(outcome.results["es"]["Plant.x"]) == 20001

@@ -200,7 +200,7 @@ def _task(params, point=0, stop_time=0.2, scheme="gauss-seidel"):
     full = {f"Plant.{k}": v[0] for k, v in PLANT_PARAMETERS.items()}
     full.update(params)
     return {"point": point, "params": full, "scheme": scheme, "stop_time": stop_time, "step": 1e-4,
-            "in_process": True, "digest": None}
+            "in_process": True, "digest": None, "floquet": True}
 
 
 def test_a_point_row_carries_every_metric_the_metrics_module_gives():
@@ -361,10 +361,12 @@ def test_plot_names_what_the_table_has_when_asked_for_what_it_lacks(tmp_path, ca
 
 
 @pytest.mark.parametrize("m_final, error, expected", [
-    (10.0, 1.0, (2.995, 3.006)),
-    (10.0, 1.2, (2.13, 2.45)),
-    (10.0, 0.8, (4.11, 3.81)),
-    (2.0, 0.7, (4.82, 4.38)),
+    # (felt, commanded) per-cycle medians, x and y; or where it diverged [s]
+    (10.0, 1.0, ((2.999, 2.996), (2.999, 2.996))),
+    (10.0, 1.2, ((3.103, 3.230), (2.501, 2.497))),
+    (10.0, 0.8, ((2.935, 2.851), (3.750, 3.747))),
+    (15.0, 1.3, ((3.145, 3.353), (2.307, 2.304))),
+    (2.0, 0.7, ((2.897, 2.760), (4.294, 4.285))),  # growing: the horizon is too short to see it diverge
     (8.0, 1.2, 6.53),  # diverges [at t s] once the load has lost most of its 40 kg
     (4.0, 1.0, 7.38),
 ])
@@ -376,9 +378,13 @@ def test_the_worked_examples_numbers(m_final, error, expected):
                                             zip(ARM, (0.6, 0.6, 2.0, 2.0, 0.06, 0.06))}}
     row = run_point(_task(params, stop_time=10.0))
     if not isinstance(expected, tuple):
-        assert row["status"] == "diverged" and row["t_end_s"] == pytest.approx(expected, abs=0.005), row["message"]
+        assert row["status"] == row["class"] == "diverged", row["message"]
+        assert row["t_end_s"] == pytest.approx(expected, abs=0.005), row["message"]
+        assert row["floquet_radius"] > 1
     else:
         assert row["status"] == "ok", row["message"]
-        # mean F_R / mean F_H over the counted cycles (metrics.json's 'amplification_commanded': the per-cycle median)
-        assert row["metrics"]["amplification_commanded_ratio_of_means"] == pytest.approx(expected, abs=0.005)
+        felt, commanded = expected
+        assert row["metrics"]["amplification_felt"] == pytest.approx(felt, abs=0.0005)
+        assert row["metrics"]["amplification_commanded"] == pytest.approx(commanded, abs=0.0005)
+        assert row["class"] == ("growing" if (m_final, error) == (2.0, 0.7) else "stable")
         assert math.isfinite(row["metrics"]["peak_F_H"][0])

@@ -68,7 +68,7 @@ def _label(column):
 
 def _axis_label(name, units):
     unit = (units or {}).get(name)
-    return f"{name} [{unit}]" if unit else name
+    return f"{name} [{'-' if unit == '1' else unit}]" if unit else name
 
 
 def _numeric(v):
@@ -326,7 +326,8 @@ def _grid_map(fig, ax, cells, xd, yd, column, vmin, vmax):
             hatch, colour, _, _ = CLASS_STYLES[cls]
             handles.append(Patch(facecolor="0.85" if cls == FAILED else "none", edgecolor=colour, hatch=hatch))
             labels.append(cls)
-    if handles:
-        ax.legend(handles, labels, fontsize=7, loc="best")
+    if handles:  # below the map, where it hides no cell
+        ax.legend(handles, labels, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=len(handles),
+                  frameon=False)
     ax.set_xlim(xe[0], xe[-1])
     ax.set_ylim(ye[0], ye[-1])
