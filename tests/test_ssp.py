@@ -416,8 +416,11 @@ def test_a_plain_ssd_may_name_files_beside_its_folder(fmus, tmp_path):
     ('stopTime="10.0"', 'stopTime="inf"', "stopTime: 'inf' is out of range"),
     ('baseStepSize="0.0001"', 'baseStepSize="-1"', "-1.0 is out of range: allowed > 0"),
     ('baseStepSize="0.0001"', 'baseStepSize="20"', "allowed > 0 and <= stopTime - startTime = 10.0 s"),
-    ('stepSize="0.0001" />', 'stepSize="-1" />', "comanip:Master@stepSize: -1.0 is out of range: allowed > 0"),
-    ('stepSize="0.0001" />', 'stepSize="0" />', "comanip:Master@stepSize: 0.0 is out of range"),
+    # comanip's master annotation (OMSimulator's, before it, has a stepSize too)
+    ('gauss-seidel" stepSize="0.0001" />', 'gauss-seidel" stepSize="-1" />',
+     "comanip:Master@stepSize: -1.0 is out of range: allowed > 0"),
+    ('gauss-seidel" stepSize="0.0001" />', 'gauss-seidel" stepSize="0" />',
+     "comanip:Master@stepSize: 0.0 is out of range"),
 ])
 def test_an_experiment_that_cannot_run_is_refused_when_read(fmus, tmp_path, old, new, words):
     path = _system_variant(tmp_path, lambda t: t.replace(old, new, 1))

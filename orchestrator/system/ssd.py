@@ -6,7 +6,9 @@ Boolean connectors (String ones for parameters); connections between component c
 LinearTransformation; parameter bindings on the system or on a component, inline
 (ssd:ParameterValues) or external (an SSV file), with an optional prefix; the
 DefaultExperiment with the OSP step-size annotation; comanip's master
-annotation (Gauss-Seidel order and scheme).
+annotation (Gauss-Seidel order and scheme).  The writer also puts OMSimulator's
+system annotation first among the system's annotations (``OMS_NS``: OMSimulator's
+importer needs it there to run the SSD at all); the reader ignores it.
 """
 
 import math
@@ -22,6 +24,7 @@ __all__ = [
     "SSD_NS",
     "OSP_NS",
     "COMANIP_NS",
+    "OMS_NS",
     "SSPError",
     "Connector",
     "Component",
@@ -38,6 +41,12 @@ OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_ANNOTATION = "com.opensimulationplatform"
 COMANIP_NS = "https://comanip.invalid/ssp/master"
 COMANIP_ANNOTATION = "org.comanip.master"
+# OMSimulator (OpenModelica's SSP tool) decides a system's type from the *first* ssc:Annotation of the system's
+# ssd:Annotations: unless it is type="org.openmodelica" with oms:SimulationInformation, its importer fails
+# ("[NewSystem] internal error") and its command line aborts.  It matches the names literally (pugixml), so the
+# prefix must be "oms"; FixedStepMaster needs description="oms-ma" (its fixed-step master) and a stepSize.
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+OMS_ANNOTATION = "org.openmodelica"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 VALUE_TYPES = ("Real", "Integer", "Boolean", "String")  # String: parameters only (the master connects no Strings)
 
@@ -370,13 +379,22 @@ def _value_element(parent, kind, unit=None):
     ET.SubElement(parent, _q(SSC_NS, kind), attrs)
 
 
+def _omsimulator_annotation(annotations, step_size):
+    """OMSimulator's system annotation (``OMS_NS`` says why), as the first child of ``annotations``: its fixed-step
+    master ("oms-ma", a Jacobi scheme) at ``step_size`` [s]."""
+    ann = ET.SubElement(annotations, _q(SSC_NS, "Annotation"), {"type": OMS_ANNOTATION})
+    info = ET.SubElement(ET.SubElement(ann, _q(OMS_NS, "Annotations")), _q(OMS_NS, "SimulationInformation"))
+    ET.SubElement(info, _q(OMS_NS, "FixedStepMaster"), {"description": "oms-ma", "stepSize": repr(step_size)})
+
+
 def ssd_text(system, parameter_sources=None, inline_parameters=None, description=None):
     """The SSD of ``system`` as text.
 
     parameter_sources: SSV files (relative paths) to bind at system level;
     inline_parameters: {'Component.connector': value} to bind inline after them.
     """
-    for prefix, ns in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("osp", OSP_NS), ("comanip", COMANIP_NS)):
+    for prefix, ns in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("osp", OSP_NS), ("comanip", COMANIP_NS),
+                       ("oms", OMS_NS)):
         ET.register_namespace(prefix, ns)
     root = ET.Element(_q(SSD_NS, "SystemStructureDescription"), {"version": "1.0", "name": system.name})
     sys_el = ET.SubElement(root, _q(SSD_NS, "System"), {"name": system.name})
@@ -413,6 +431,8 @@ def ssd_text(system, parameter_sources=None, inline_parameters=None, description
             pv.append(parameter_set_element(inline_parameters, "inline"))
     if system.order or system.scheme or system.step_size:
         anns = ET.SubElement(sys_el, _q(SSD_NS, "Annotations"))
+        if system.step_size:
+            _omsimulator_annotation(anns, system.step_size)
         ann = ET.SubElement(anns, _q(SSC_NS, "Annotation"), {"type": COMANIP_ANNOTATION})
         attrs = {}
         if system.order:

@@ -301,7 +301,7 @@ CASES = [
         ssd=replace('source="resources/ComanipPlant.fmu"', 'source="file:///etc/ComanipPlant.fmu"')), "2"),
     validate_verdict("validate: start after stop", "stopTime: 1.0 is out of range", _start_after_stop, "12"),
     validate_verdict("validate: stepSize -1", "stepSize: -1.0 is out of range: allowed > 0", lambda b: b.archive(
-        ssd=replace('stepSize="0.0001" />', 'stepSize="-1" />')), "12"),
+        ssd=replace('gauss-seidel" stepSize="0.0001" />', 'gauss-seidel" stepSize="-1" />')), "12"),
     validate_verdict("validate: baseStepSize 0", "0.0 is out of range: allowed > 0", lambda b: b.archive(
         ssd=replace('baseStepSize="0.0001"', 'baseStepSize="0"')), "12"),
     validate_verdict("validate: startTime NaN", "startTime: 'NaN' is out of range", lambda b: b.archive(
