@@ -25,18 +25,35 @@ inside pythonfmu (which would be a "Fatal py exception").  This FMU carries
 its resources, and none of the controller's numerical code.
 """
 
+import hashlib
 import importlib.util
 import json
 import os
+import sys
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Status
 
-# this FMU's own copy of comanip_fmu_support.py, under a name of its own (that module says why)
-_spec = importlib.util.spec_from_file_location(
-    f"{__name__}_support", os.path.join(os.path.dirname(os.path.abspath(__file__)), "comanip_fmu_support.py"))
-support = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(support)
+
+def _support():
+    """This FMU's own copy of comanip_fmu_support.py, under a name of its own (that module says why): loaded by
+    path once per process and FMU copy (its folder and build stamp), shared by all its instances."""
+    here = os.path.dirname(os.path.realpath(__file__))
+    try:
+        with open(os.path.join(here, "comanip_build.json"), "rb") as fh:
+            stamp = fh.read()
+    except OSError:  # the script in the source tree
+        stamp = b""
+    name = "_comanip_support_" + hashlib.sha256(here.encode("utf-8", "surrogateescape") + stamp).hexdigest()[:16]
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, os.path.join(here, "comanip_fmu_support.py"))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        sys.modules[name] = module
+    return sys.modules[name]
+
+
+support = _support()
 (interface,) = support.load_private(__file__, "controller/interface.py")
 hp, cd, dcpx = support.load_private(__file__, "hil_link.comanip_v1", "hil_link.comanip_dcp", "hil_link.dcp.dcpx")
 
@@ -185,3 +202,7 @@ class ComanipBridge(Fmi2Slave):
 
     def _set_fmu_state(self, state):
         self.error("fmi2SetFMUstate is not supported: the controller's state lives on the external target")
+
+
+# one class object for every instance of this FMU copy (comanip_fmu_support.model_class says why)
+ComanipBridge = support.model_class(ComanipBridge, globals(), locals())

@@ -6,14 +6,31 @@ Cartesian force F_R (tau_lin excluded) and the phase (0 estimate, 1 amplify).
 The law is ``controller`` (bundled in resources); this file is only its FMI face.
 """
 
+import hashlib
 import importlib.util
 import os
+import sys
 
-# this FMU's own copy of comanip_fmu_support.py, under a name of its own (that module says why)
-_spec = importlib.util.spec_from_file_location(
-    f"{__name__}_support", os.path.join(os.path.dirname(os.path.abspath(__file__)), "comanip_fmu_support.py"))
-support = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(support)
+
+def _support():
+    """This FMU's own copy of comanip_fmu_support.py, under a name of its own (that module says why): loaded by
+    path once per process and FMU copy (its folder and build stamp), shared by all its instances."""
+    here = os.path.dirname(os.path.realpath(__file__))
+    try:
+        with open(os.path.join(here, "comanip_build.json"), "rb") as fh:
+            stamp = fh.read()
+    except OSError:  # the script in the source tree
+        stamp = b""
+    name = "_comanip_support_" + hashlib.sha256(here.encode("utf-8", "surrogateescape") + stamp).hexdigest()[:16]
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, os.path.join(here, "comanip_fmu_support.py"))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        sys.modules[name] = module
+    return sys.modules[name]
+
+
+support = _support()
 plant, controller = support.load_private(__file__, "plant", "controller")
 
 Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
@@ -54,3 +71,7 @@ class ComanipController(Fmi2Slave):
             return False
         self.tau1, self.tau2, self.F_hat_x, self.F_hat_y, self.F_R_x, self.F_R_y, self.phase = out
         return True
+
+
+# one class object for every instance of this FMU copy (comanip_fmu_support.model_class says why)
+ComanipController = support.model_class(ComanipController, globals(), locals())

@@ -1,9 +1,20 @@
 """FMI face helpers shared by the comanip slave scripts (runs inside the FMUs; bundled into each).
 
 Every slave script starts by loading this file by path under a name of its own
-(``<script>_support``), the three statements no script can delegate: pythonfmu
-FMUs in one process share one interpreter, and a plain ``import`` would give
-every FMU the first one's copy.  Everything else they share is here.
+(``_comanip_support_<hash of its folder and build stamp>``, kept in sys.modules),
+the one function no script can delegate: pythonfmu FMUs in one process share one
+interpreter, and a plain ``import`` would give every FMU the first one's copy.
+Everything else they share is here.
+
+Memory.  pythonfmu 0.7.0's fmi2Instantiate runs the slave script twice (it imports
+it, then executes its text again in a namespace of its own: ``findClass`` in
+PySlaveInstance.cpp) and never releases what it finds there (a list of the MRO of
+every class in that namespace).  So whatever one instance's script run creates and
+its classes reach would live for good: ~0.3 MB an instance when every run loaded
+this module and defined its classes anew.  Hence one copy of this module, of the
+private packages (``load_private``) and of the model class (``model_class``) per
+FMU copy and process, shared by all its instances; and the wrapper's ``sys.path``
+entry taken off again (``forget_resources_path``).
 
 * ``load_private``: the FMU's own copies of the packages (``comanip.plant``,
   ``comanip.controller``) or single modules it carries in ``resources/comanip_private/``,
@@ -19,6 +30,7 @@ import importlib
 import importlib.util
 import operator
 import os
+import re
 import sys
 import threading
 from xml.etree.ElementTree import Element, SubElement
@@ -36,8 +48,9 @@ from pythonfmu import (
 )
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["ComanipSlave", "StepClock", "MAX_STEPS_PER_CALL", "PRIVATE", "load_private", "load_module",
-           "forget_module", "declare", "add_unit_definitions", "RealWithUnit", "IntegerWithRange", "BASE_UNITS",
+__all__ = ["ComanipSlave", "StepClock", "MAX_STEPS_PER_CALL", "PRIVATE", "load_private", "load_module", "once",
+           "model_class", "forget_module", "forget_resources_path", "declare", "add_unit_definitions",
+           "declare_dependencies", "RealWithUnit", "IntegerWithRange", "BASE_UNITS",
            "STEP_RTOL", "TIME_RTOL", "fast_get_real", "fast_set_real", "setting_refusal", "late_refusal",
            "INSTANTIATED", "INITIALISING", "STEPPING", "TERMINATED"]
 
@@ -105,7 +118,10 @@ class IntegerWithRange(Integer):
 # A host's communication step within this relative distance of a whole number of the FMU's step h
 # is that number of steps: hosts that count time as t_k = t0 + k h pass t_{k+1} - t_k, which
 # differs from h in the last bits (1e-12 h at t = 0.5 s).  A communication point within TIME_RTOL h
-# of t_start + k h is t_k (hosts that add up h stay within it for more than 10^6 steps).
+# of t_start + k h is t_k (hosts that add up h stay within it for more than 10^6 steps).  A step whose
+# end, like its start, is a communication point within TIME_RTOL h is accepted too (a host that adds up
+# h and clips its last step at its stop time: OMSimulator), and one that ends at the point it starts
+# from (shorter than 2 TIME_RTOL h: the clipped sliver) does nothing (docs/design.md, "Time grid").
 STEP_RTOL = 1e-9
 TIME_RTOL = 1e-6
 MAX_STEPS_PER_CALL = 1_000_000
@@ -115,12 +131,15 @@ _INF = float("inf")  # a communication step of more fixed steps than this is ref
 class StepClock:
     """The rule every comanip FMU applies to fmi2DoStep's (t, step); ``check`` -> (n, None) or (0, refusal).
 
-    Fixed step (``h`` given): the step must be a whole number n >= 1 of h within STEP_RTOL
-    (n = 1 for a host at the FMU's rate; tools such as ``fmpy simulate`` pick longer output
-    intervals), and t the next communication point t_start + k h (k = where the last step
-    ended) within TIME_RTOL h: no other step size, no jump, no going back.  Variable step
-    (``h`` None): the step must be finite and > 0, n = 1, and t must be where the last step
-    ended (within TIME_RTOL of that step).
+    Fixed step (``h`` given): t must be the next communication point t_start + k h (k = where
+    the last step ended) within TIME_RTOL h: no jump, no going back; the step must be a whole
+    number n >= 1 of h within STEP_RTOL (n = 1 for a host at the FMU's rate; tools such as
+    ``fmpy simulate`` pick longer output intervals), or end at a later communication point
+    t_start + (k + n) h within TIME_RTOL h (a host that adds up h and clips its last step at its
+    stop time), or end within TIME_RTOL h of where it starts, t_start + k h: n = 0, a sliver that
+    does nothing (the FMU stays at t_k, its outputs unchanged).  Any other step is refused.
+    Variable step (``h`` None): the step must be finite and > 0, n = 1, and t must be where the
+    last step ended (within TIME_RTOL of that step).
     """
 
     def __init__(self, t_start, h=None):
@@ -136,21 +155,28 @@ class StepClock:
             return 1, None  # the common case, exactly on the grid (our master, fmpy's first 0.5 s)
         if not (isinstance(step, float) and 0.0 < step < float("inf")):
             return 0, f"communication step {step!r} s at t = {t!r} s: must be finite and > 0"
-        if h is not None:
-            n = int(round(step / h))
-            if n < 1 or n > MAX_STEPS_PER_CALL or abs(step - n * h) > STEP_RTOL * n * h:
-                return 0, (f"communication step {step!r} s at t = {t!r} s is not a whole multiple of the FMU's "
-                           f"fixed step h = {h!r} s (within {STEP_RTOL:g} h)")
-            want = self.t_start + self.k * h
-            if not abs(t - want) <= TIME_RTOL * h:
-                return 0, (f"communication point t = {t!r} s is not the next one, t_start + k h = {want!r} s "
-                           f"(k = {self.k}; steps must follow each other)")
+        if h is None:
+            tol = TIME_RTOL * (self.last_step if self.last_step is not None else step)
+            if not abs(t - self.t_next) <= tol:
+                return 0, (f"communication point t = {t!r} s is not where the last step ended ({self.t_next!r} s): "
+                           "time must run on without gaps or going back")
+            return 1, None
+        if not step / h < MAX_STEPS_PER_CALL + 0.5:
+            return 0, (f"communication step {step!r} s at t = {t!r} s is more than {MAX_STEPS_PER_CALL} of the "
+                       f"FMU's fixed steps h = {h!r} s")
+        want = self.t_start + self.k * h
+        if not abs(t - want) <= TIME_RTOL * h:
+            return 0, (f"communication point t = {t!r} s is not the next one, t_start + k h = {want!r} s "
+                       f"(k = {self.k}; steps must follow each other)")
+        n = int(round(step / h))
+        if n >= 1 and abs(step - n * h) <= STEP_RTOL * n * h:
             return n, None
-        tol = TIME_RTOL * (self.last_step if self.last_step is not None else step)
-        if not abs(t - self.t_next) <= tol:
-            return 0, (f"communication point t = {t!r} s is not where the last step ended ({self.t_next!r} s): "
-                       "time must run on without gaps or going back")
-        return 1, None
+        n = int(round((t + step - self.t_start) / h)) - self.k  # the communication point the step ends at
+        if n >= 0 and abs(t + step - (self.t_start + (self.k + n) * h)) <= TIME_RTOL * h:
+            return n, None
+        return 0, (f"communication step {step!r} s at t = {t!r} s is not a whole multiple of the FMU's "
+                   f"fixed step h = {h!r} s (within {STEP_RTOL:g} h), nor does it end at a communication point "
+                   f"t_start + k h (within {TIME_RTOL:g} h)")
 
     def on_grid(self, t, step):
         """True for the common step, accepted without further checks: exactly h at exactly t_start + k h
@@ -178,6 +204,27 @@ def add_unit_definitions(root, slave):
     children = list(root)
     at = next((i for i, c in enumerate(children) if c.tag not in ("CoSimulation", "ModelExchange")), len(children))
     root.insert(at, defs)
+    return root
+
+
+def declare_dependencies(root, slave):
+    """Give every output's ``<Unknown>`` in ModelStructure/Outputs its ``dependencies`` (``slave.DEPENDENCIES``).
+
+    FMI 2.0 (section 2.2.8): an Unknown without the attribute depends on *all* inputs, an empty list on none.
+    For co-simulation that is what an output read after setting inputs depends on, before the next
+    fmi2DoStep; pythonfmu writes no attribute, so a host such as OMSimulator sees every output fed through
+    by every input (an algebraic loop it solves at every step).  ``DEPENDENCIES`` names, per output, the
+    inputs it depends on within a step (default: none); the attribute lists their 1-based indices in
+    ModelVariables, and ``dependenciesKind`` says "dependent" for each.
+    """
+    index = {v.name: i + 1 for i, v in enumerate(slave.vars.values())}
+    names = {i: name for name, i in index.items()}
+    outputs = root.find("ModelStructure/Outputs")
+    for unknown in outputs if outputs is not None else ():
+        on = slave.DEPENDENCIES.get(names[int(unknown.get("index"))], ())
+        unknown.set("dependencies", " ".join(str(index[name]) for name in on))
+        if on:
+            unknown.set("dependenciesKind", " ".join("dependent" for _ in on))
     return root
 
 
@@ -209,7 +256,73 @@ def fault_of_exception(exc):
     return fault if fault in faults.FAULTS else faults.FAULT_FAILED
 
 
+_ONCE = {}  # what all instances of this FMU copy share (this module is loaded once per FMU copy and process)
+
+
+def once(key, make):
+    """``make()`` the first time ``key`` is asked for in this process and FMU copy, then the same object."""
+    try:
+        return _ONCE[key]
+    except KeyError:
+        return _ONCE.setdefault(key, make())
+
+
+def _give_back_findclass_reference():
+    """``Py_IncRef`` if this FMU's pythonfmu wrapper over-releases the script's globals, else None.
+
+    findClass (PySlaveInstance.cpp, pythonfmu 0.6.4 to 0.7.0, the versions comanip builds with) ends
+    with ``Py_DECREF(pGlobals)`` of the module dict that ``PyModule_GetDict`` only lent it: one
+    reference too few at every fmi2Instantiate.  The FMU's resources hold the pythonfmu its wrapper
+    was built from (``pythonfmu/_version.py``); for another version, or without ctypes, None.
+    """
+    try:
+        with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "pythonfmu", "_version.py")) as fh:
+            found = re.search(r"""__version__\s*=\s*["'](\d+)\.(\d+)\.(\d+)""", fh.read())
+        if found is None or not (0, 6, 4) <= tuple(int(g) for g in found.groups()) <= (0, 7, 0):
+            return None
+        import ctypes
+
+        incref = ctypes.pythonapi.Py_IncRef
+        incref.argtypes, incref.restype = [ctypes.py_object], None
+        return incref
+    except (OSError, ImportError, AttributeError):
+        return None
+
+
+_GIVE_BACK = _give_back_findclass_reference()
+
+
+def model_class(cls, namespace, local_namespace):
+    """The model class every instance of this FMU copy shares: the first ``cls`` of its name.
+
+    Each slave script ends with ``Name = support.model_class(Name, globals(), locals())``.
+    pythonfmu's fmi2Instantiate defines the class twice (the script's import, then findClass's
+    second run with the module's dict as globals and a dict of its own as locals) and keeps a
+    list of the MRO of every class of the second run for good, hence the class, its methods
+    and their globals: everything the script reached.  Bound to one shared class in both
+    namespaces, the fresh classes are garbage instead.
+
+    The leaked classes also kept the module dict alive that findClass releases once too often
+    (``_give_back_findclass_reference``); with them gone that reference is given back here, in
+    the second run (``namespace is not local_namespace``), once per fmi2Instantiate.  Without a
+    known wrapper ``cls`` is returned unchanged (a class per instance, as pythonfmu does).
+    """
+    if _GIVE_BACK is None:
+        return cls
+    if namespace is not local_namespace:
+        _GIVE_BACK(namespace)
+    return once(("model class", cls.__qualname__), lambda: cls)
+
+
 def load_private(script, *names):
+    """The FMU's own copies of ``names`` (a tuple of modules, in order), loaded once per FMU copy and process.
+
+    ``script``: the slave script's ``__file__``; see ``_load_private``.
+    """
+    return once(("load_private", os.path.basename(script), names), lambda: _load_private(script, names))
+
+
+def _load_private(script, names):
     """The FMU's own copies of ``names`` (a tuple of modules, in order); ``script``: the slave script's ``__file__``.
 
     A name is a module of ``comanip`` by its dotted name below it (``"plant"``,
@@ -278,6 +391,18 @@ def _private_package(resources, root):
             del sys.modules[name]
             raise
     return name
+
+
+def forget_resources_path(resources):
+    """Take the resources folder off the front of sys.path, where pythonfmu's fmi2Instantiate put it.
+
+    The wrapper inserts it at ``sys.path[0]`` at every fmi2Instantiate, before it imports the
+    script, and never removes it: 1,000 instances leave 1,000 entries, which every later import
+    in the process walks, and the FMU's files (its copy of pythonfmu among them) shadow the
+    host's.  Once the script is imported nothing needs it there.
+    """
+    if resources and sys.path and sys.path[0] == resources:
+        del sys.path[0]
 
 
 def forget_module(name):
@@ -506,11 +631,16 @@ class ComanipSlave(Fmi2Slave):
     INPUT_STARTS = {}  # name -> start value (default 0)
     OUTPUTS = {}
     OUTPUT_VARIABILITY = "discrete"
+    # output -> the inputs it depends on within a step (declare_dependencies); none for comanip's FMUs: every
+    # output is computed in fmi2DoStep from the inputs set before it and only read afterwards
+    DEPENDENCIES = {}
     INIT_ERRORS = ()
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         forget_module(type(self).__module__)
+        if "logger" in kwargs:  # made by pythonfmu's wrapper (its builder takes its sys.path entry off itself)
+            forget_resources_path(self.resources)
         for name, (default, unit, text) in self.PARAMETERS.items():
             setattr(self, name, default)
             tunable = name in self.TUNABLE
@@ -636,7 +766,7 @@ class ComanipSlave(Fmi2Slave):
         self._checked_set(vrs, values, String, "String")
 
     def to_xml(self, model_options=None):
-        return add_unit_definitions(super().to_xml(model_options or {}), self)
+        return declare_dependencies(add_unit_definitions(super().to_xml(model_options or {}), self), self)
 
     def _tunable_setter(self, name):
         def set_value(value):
@@ -647,6 +777,11 @@ class ComanipSlave(Fmi2Slave):
 
     def parameter_values(self):
         return {name: getattr(self, name) for name in self.PARAMETERS}
+
+    def _changed_parameters(self):
+        """'T = 1e+308, ...': the parameters whose values differ from their defaults."""
+        return ", ".join(f"{name} = {value!r}" for name, value in self.parameter_values().items()
+                         if value != self.PARAMETERS[name][0])
 
     def error(self, message, fault=faults.FAULT_CALL):
         """Log ``message`` as an error of this instance (the call returns fmi2Error), under the log category of
@@ -667,6 +802,10 @@ class ComanipSlave(Fmi2Slave):
         except self.INIT_ERRORS as exc:
             self.init_error = str(exc)
             self.error(self.init_error, self.init_fault(exc))
+        except Exception as exc:  # noqa: BLE001 -- raised, pythonfmu makes it fmi2Fatal, naming nothing
+            self.init_error = (f"initialisation failed ({type(exc).__name__}: {exc}) with the parameters set away "
+                               f"from their defaults: {self._changed_parameters() or 'none'}")
+            self.error(self.init_error, faults.FAULT_FAILED)
         else:
             self.clock = StepClock(self.t_start, self.fixed_step())
         self.changed = False
@@ -696,6 +835,9 @@ class ComanipSlave(Fmi2Slave):
         if refusal is not None:
             self.error(refusal, faults.FAULT_STEP)
             return False
+        if n == 0:  # a sliver at the communication point (StepClock): nothing to do
+            clock.advance(current_time, step_size, 0)
+            return True
         if n == 1:
             ok = self.step(current_time, step_size)
         else:

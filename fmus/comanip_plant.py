@@ -5,14 +5,31 @@ hold); outputs are the state and the load position at the end of the step.
 The physics is ``plant`` (bundled in resources); this file is only its FMI face.
 """
 
+import hashlib
 import importlib.util
 import os
+import sys
 
-# this FMU's own copy of comanip_fmu_support.py, under a name of its own (that module says why)
-_spec = importlib.util.spec_from_file_location(
-    f"{__name__}_support", os.path.join(os.path.dirname(os.path.abspath(__file__)), "comanip_fmu_support.py"))
-support = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(support)
+
+def _support():
+    """This FMU's own copy of comanip_fmu_support.py, under a name of its own (that module says why): loaded by
+    path once per process and FMU copy (its folder and build stamp), shared by all its instances."""
+    here = os.path.dirname(os.path.realpath(__file__))
+    try:
+        with open(os.path.join(here, "comanip_build.json"), "rb") as fh:
+            stamp = fh.read()
+    except OSError:  # the script in the source tree
+        stamp = b""
+    name = "_comanip_support_" + hashlib.sha256(here.encode("utf-8", "surrogateescape") + stamp).hexdigest()[:16]
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, os.path.join(here, "comanip_fmu_support.py"))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        sys.modules[name] = module
+    return sys.modules[name]
+
+
+support = _support()
 (plant,) = support.load_private(__file__, "plant")
 
 Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
@@ -49,3 +66,7 @@ class ComanipPlant(Fmi2Slave):
             return False
         self._publish(current_time + step_size)
         return True
+
+
+# one class object for every instance of this FMU copy (comanip_fmu_support.model_class says why)
+ComanipPlant = support.model_class(ComanipPlant, globals(), locals())

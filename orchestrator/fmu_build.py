@@ -18,7 +18,9 @@ building process's ``sys.modules`` stays clean for loading the FMUs afterwards.
 On Linux the FMU's binary is comanip's FMI shim (``fmus/native``, compiled here
 with the C compiler) in front of pythonfmu's wrapper, which moves to
 ``binaries/linux64/<id>.pythonfmu.so``: the shim returns fmi2Error for calls in
-which the slave logged an error, and loads libpython in hosts without Python.
+which the slave logged an error, and loads libpython in hosts without Python; it
+checks the host's calls against the FMU's GUID and variables, from
+``resources/comanip_fmi2_table.txt`` (written here from the modelDescription).
 """
 
 import hashlib
@@ -36,7 +38,7 @@ from pathlib import Path
 from . import FMU_SOURCES, SSP_DIR
 
 __all__ = ["FmuSpec", "FMU_SPECS", "DEFAULT_FMU_DIR", "default_fmu_dir", "build_fmus", "build_fmu", "fmu_paths",
-           "find_fmu", "shim_command", "BuildError"]
+           "find_fmu", "shim_command", "fmi2_table", "BuildError"]
 
 
 def default_fmu_dir(environ=os.environ):
@@ -81,7 +83,9 @@ PRIVATE_INIT = ('"""comanip as this FMU carries it: private copies of the sub-pa
                 '(written by comanip.orchestrator.fmu_build)."""\n')
 SHIM_DIR = FMU_SOURCES / "native"  # the shim's sources, one file per job (fmi2_shim.h says which)
 SHIM_SOURCES = tuple(SHIM_DIR / name for name in ("fmi2_api.c", "truthful_status.c", "load_libpython.c",
-                                                   "process_exit.c", "direct_path.c"))
+                                                   "process_exit.c", "resource_location.c", "fmi2_table.c",
+                                                   "state_machine.c", "direct_path.c"))
+TABLE = "resources/comanip_fmi2_table.txt"  # the shim's table of the GUID and the variables (fmi2_table.c)
 SHIM_HEADER = SHIM_DIR / "fmi2_shim.h"
 
 
@@ -120,6 +124,22 @@ def shim_command(output, libpython=None, soname=None):
             *map(str, SHIM_SOURCES), "-ldl"]
 
 
+def fmi2_table(model_description):
+    """The shim's table (``fmus/native/fmi2_table.c``) of a modelDescription.xml's text: the GUID, then one line
+    ``<type> <valueReference> <name>`` per variable (an Enumeration is an Integer)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(model_description)
+    lines = ["# comanip's FMI shim: this FMU's GUID and variables (orchestrator/fmu_build.py)",
+             f"guid {root.get('guid')}"]
+    for variable in root.iter("ScalarVariable"):
+        for kind, name in (("Real", "Real"), ("Integer", "Integer"), ("Enumeration", "Integer"),
+                           ("Boolean", "Boolean"), ("String", "String")):
+            if variable.find(kind) is not None:
+                lines.append(f"{name} {int(variable.get('valueReference'))} {variable.get('name')}")
+    return "\n".join(lines) + "\n"
+
+
 def _install_shim(fmu, model_identifier, workdir):
     """Rewrite ``fmu``: pythonfmu's linux64 binary -> <id>.pythonfmu.so, the compiled shim -> <id>.so."""
     shim = Path(workdir) / f"{model_identifier}.so"
@@ -134,12 +154,14 @@ def _install_shim(fmu, model_identifier, workdir):
     binary = f"binaries/linux64/{model_identifier}.so"
     rewritten = Path(workdir) / "with_shim.fmu"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
+        table = fmi2_table(src.read("modelDescription.xml"))
         for item in src.infolist():
             data = src.read(item.filename)
             if item.filename == binary:
                 item.filename = f"binaries/linux64/{model_identifier}.pythonfmu.so"
             dst.writestr(item, data, compress_type=zipfile.ZIP_DEFLATED)
         dst.write(shim, binary)
+        dst.writestr(TABLE, table, compress_type=zipfile.ZIP_DEFLATED)
     return rewritten
 
 

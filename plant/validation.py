@@ -98,7 +98,10 @@ def require_integer(name, value, minimum, maximum=None):
 
 def require_multiple_of_step(name, value, h):
     """``value`` must be a whole number (>= 1) of macro steps ``h``; returns that number."""
-    n = round(value / h)
+    ratio = value / h
+    if not math.isfinite(ratio):  # 1e308 / 1e-4: round() would raise OverflowError, which names no parameter
+        raise ParameterError(name, value, f"a whole multiple of the macro step h = {h!r} s (a finite number of steps)")
+    n = round(ratio)
     if n < 1 or abs(n * h - value) > 1e-9 * max(abs(value), h):
         raise ParameterError(name, value, f"a whole multiple of the macro step h = {h!r} s")
     return n

@@ -190,13 +190,13 @@ def _fmu_cases():
                                     ("ComanipController", "l1", "tau1", "q1")):
         short = fmu[len("Comanip"):]
         cases += [
-            FmuCase(f"{short}: doStep before initialisation", fmu, [STEP], "fmi2DoStep before initialisation",
-                    item="17"),
+            FmuCase(f"{short}: doStep before initialisation", fmu, [STEP],
+                    "fmi2DoStep is not allowed in state instantiated", item="17"),
             FmuCase(f"{short}: doStep in initialisation mode", fmu, [("setupExperiment",),
                                                                     ("enterInitializationMode",), STEP],
-                    "fmi2DoStep before initialisation", item="17"),
+                    "fmi2DoStep is not allowed in state initialisation mode", item="17"),
             FmuCase(f"{short}: doStep after terminate", fmu, [*INIT, STEP, ("terminate",), ("doStep", 1e-4, 1e-4)],
-                    "fmi2DoStep after fmi2Terminate", item="17"),
+                    "fmi2DoStep is not allowed in state terminated", item="17"),
             FmuCase(f"{short}: doStep h < 0", fmu, [*INIT, ("doStep", 0.0, -1e-4)], "must be finite and > 0",
                     item="14"),
             FmuCase(f"{short}: doStep h = 0", fmu, [*INIT, ("doStep", 0.0, 0.0)], "must be finite and > 0",
@@ -220,6 +220,48 @@ def _fmu_cases():
             FmuCase(f"{short}: no such value reference", fmu, [*INIT, ("setReal", 99999, 1.0)],
                     "no variable has valueReference 99999", item="15"),
             FmuCase(f"{short}: NaN input", fmu, [*INIT, ("setReal", inp, NAN), STEP], "", item="16"),
+            # issue 23: what pythonfmu answered with fmi2Fatal (or a crash), or let through
+            FmuCase(f"{short}: getReal of no such value reference", fmu, [*INIT, ("getReal", 99999)],
+                    "fmi2GetReal: no variable has valueReference 99999", item="23.7"),
+            FmuCase(f"{short}: getInteger of no such value reference", fmu, [*INIT, ("getInteger", 99999)],
+                    "fmi2GetInteger: no variable has valueReference 99999", item="23.7"),
+            FmuCase(f"{short}: getBoolean of no such value reference", fmu, [*INIT, ("getBoolean", 99999)],
+                    "fmi2GetBoolean: no variable has valueReference 99999", item="23.7"),
+            FmuCase(f"{short}: getString of value reference 2^32 - 1", fmu, [*INIT, ("getString", 2**32 - 1)],
+                    "fmi2GetString: no variable has valueReference 4294967295", item="23.7"),
+            FmuCase(f"{short}: getInteger of a Real", fmu, [*INIT, ("getInteger", fixed)],
+                    f"fmi2GetInteger: {fixed} (valueReference", item="23.7"),
+            FmuCase(f"{short}: getReal of a known and an unknown value reference", fmu,
+                    [*INIT, ("getReal", (output, 99999))], "valueReference 99999 (vr[1])", item="23.7"),
+            FmuCase(f"{short}: setInteger of value reference 2^31", fmu, [*INIT, ("setInteger", 2**31, 1)],
+                    "no variable has valueReference 2147483648", item="23.7"),
+            FmuCase(f"{short}: getReal before initialisation", fmu, [("getReal", output)],
+                    "fmi2GetReal is not allowed in state instantiated", item="23.8"),
+            FmuCase(f"{short}: setupExperiment with startTime NaN", fmu, [("setupExperiment", NAN)],
+                    "startTime = nan s", item="23.8"),
+            FmuCase(f"{short}: setupExperiment with stopTime < startTime", fmu, [("setupExperiment", 1.0, 0.5)],
+                    "startTime = 1.0 s, stopTime = 0.5 s", item="23.8"),
+            FmuCase(f"{short}: setupExperiment after initialisation", fmu, [*INIT, ("setupExperiment",)],
+                    "fmi2SetupExperiment is not allowed in state stepComplete", item="23.8"),
+            FmuCase(f"{short}: enterInitializationMode twice", fmu,
+                    [("setupExperiment",), ("enterInitializationMode",), ("enterInitializationMode",)],
+                    "fmi2EnterInitializationMode is not allowed in state initialisation mode", item="23.8"),
+            FmuCase(f"{short}: exitInitializationMode twice", fmu, [*INIT, ("exitInitializationMode",)],
+                    "fmi2ExitInitializationMode is not allowed in state stepComplete", item="23.8"),
+            FmuCase(f"{short}: exitInitializationMode before entering it", fmu, [("exitInitializationMode",)],
+                    "fmi2ExitInitializationMode is not allowed in state instantiated", item="23.8"),
+            FmuCase(f"{short}: terminate before initialisation", fmu, [("terminate",)],
+                    "fmi2Terminate is not allowed in state instantiated", item="23.8"),
+            FmuCase(f"{short}: terminate twice", fmu, [*INIT, ("terminate",), ("terminate",)],
+                    "fmi2Terminate is not allowed in state terminated", item="23.8"),
+            FmuCase(f"{short}: enterInitializationMode after terminate", fmu,
+                    [*INIT, ("terminate",), ("enterInitializationMode",)],
+                    "fmi2EnterInitializationMode is not allowed in state terminated", item="23.8"),
+            FmuCase(f"{short}: setReal of an input after terminate", fmu,
+                    [*INIT, ("terminate",), ("setReal", inp, 1.0)], "fmi2SetReal is not allowed in state terminated",
+                    unchanged=(inp,), item="23.8"),
+            FmuCase(f"{short}: cancelStep (never a step in progress)", fmu, [*INIT, ("cancelStep",)],
+                    "fmi2CancelStep is not allowed in state stepComplete", item="23.8"),
         ]
     cases += [
         FmuCase("Human: NaN position, the message", "ComanipHuman", [*INIT, ("setReal", "x", NAN), STEP],
@@ -233,11 +275,16 @@ def _fmu_cases():
                 "is not a whole multiple", item="14"),
         FmuCase("Controller: setReal of an Integer", "ComanipController", [*INIT, ("setReal", "mode", 0.0)],
                 "mode (valueReference", unchanged=("mode",), item="15"),
-        FmuCase("Bridge: doStep before initialisation", "ComanipBridge", [STEP], "fmi2DoStep before initialisation",
-                item="17"),
+        FmuCase("Controller: T = 1e308 (overflows at initialisation)", "ComanipController",
+                [("setupExperiment",), ("enterInitializationMode",), ("setReal", "T", 1e308),
+                 ("exitInitializationMode",)], "parameter T = 1e+308 is out of range", item="23.7"),
+        FmuCase("Controller: doStep(0, 1e308)", "ComanipController", [*INIT, ("doStep", 0.0, 1e308)],
+                "communication step 1e+308 s at t = 0.0 s is more than 1000000", item="23.8"),
+        FmuCase("Bridge: doStep before initialisation", "ComanipBridge", [STEP],
+                "fmi2DoStep is not allowed in state instantiated", item="17"),
         FmuCase("Bridge: doStep after terminate", "ComanipBridge", [*INIT, STEP, ("terminate",),
                                                                     ("doStep", 1e-4, 1e-4)],
-                "fmi2DoStep after fmi2Terminate", item="17", target=True),
+                "fmi2DoStep is not allowed in state terminated", item="17", target=True),
         FmuCase("Bridge: a fixed parameter after initialisation", "ComanipBridge",
                 [*INIT, ("setReal", "timeout_s", 2.0)], "timeout_s is a fixed parameter", unchanged=("timeout_s",),
                 item="15", target=True),
@@ -308,7 +355,11 @@ class _Host:
     def call(self, what, *args):
         f = self.fmu
         if what == "setupExperiment":
-            return f.setupExperiment(startTime=0.0)
+            start, stop = (args + (0.0, None))[:2] if args else (0.0, None)
+            return f.setupExperiment(startTime=start, stopTime=stop)
+        if what in ("getReal", "getInteger", "getBoolean", "getString"):
+            names = args[0] if isinstance(args[0], tuple) else (args[0],)
+            return getattr(f, what)([self.vr(n) for n in names])
         if what == "doStep":
             return f.doStep(currentCommunicationPoint=args[0], communicationStepSize=args[1])
         if what in ("setReal", "setInteger", "setString"):
@@ -349,7 +400,7 @@ def test_fmu_case(case, fmus, unzipped, hil_target):
 
 def test_the_gallery_has_the_fmu_cases_the_issue_asks_for():
     items = {c.item for c in FMU_CASES}
-    assert {"14", "15", "16", "17"} <= items
+    assert {"14", "15", "16", "17", "23.7", "23.8"} <= items
     assert {c.fmu for c in FMU_CASES if c.item == "17"} == {"ComanipPlant", "ComanipHuman", "ComanipController",
                                                            "ComanipBridge"}
 

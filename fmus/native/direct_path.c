@@ -149,7 +149,7 @@ static void log_exception(Shim *s, const char *what)
 {
     char text[1024];
     exception_text(text, sizeof text);
-    shim_logger(s, s->name, fmi2Error, "logStatusError", "%s: Python exception: %s", what, text);
+    shim_refuse(s, FAULT_FAILED, "%s: Python exception: %s", what, text);
 }
 
 /* Hand the slave's waiting log messages to the host's logger (GIL held). */
@@ -203,7 +203,7 @@ static void fast_refresh_locked(Shim *s)
     }
     if (!copy_numbers(py.tuple_get_item(r, 0), f->in_buf, f->n_in) ||
         !copy_numbers(py.tuple_get_item(r, 1), f->out_buf, f->n_out)) {
-        shim_logger(s, s->name, fmi2Error, "logStatusError", "comanip shim: the slave's inputs or outputs are not numbers");
+        shim_refuse(s, FAULT_FAILED, "comanip shim: the slave's inputs or outputs are not numbers");
     }
     py.decref(r);
     f->stale = 0;
@@ -435,7 +435,7 @@ fmi2Status fast_do_step(Shim *s, fmi2Real t, fmi2Real h)
         status = fmi2Error; /* the step failed: its message is in the log queue */
         f->stale = 1;       /* and the outputs changed (NaN) */
     } else if (!copy_numbers(r, f->out_buf, f->n_out)) {
-        shim_logger(s, s->name, fmi2Error, "logStatusError", "fmi2DoStep: the slave's outputs are not numbers");
+        shim_refuse(s, FAULT_FAILED, "fmi2DoStep: the slave's outputs are not numbers");
         status = fmi2Error;
         f->stale = 1;
     }

@@ -2,21 +2,27 @@
  * comanip's FMI 2.0 co-simulation shim around a pythonfmu binary: what its parts share.
  *
  * The FMU's binaries/linux64/<id>.so is the shim; it forwards every fmi2 call to
- * the pythonfmu wrapper shipped beside it as <id>.pythonfmu.so and adds four
- * things, one file each:
+ * the pythonfmu wrapper shipped beside it as <id>.pythonfmu.so and adds, one file each:
  *
- *   truthful_status.c  an error the slave logged makes the call fmi2Error (pythonfmu
- *                      answers fmi2Fatal or fmi2Discard, or fmi2OK);
- *   load_libpython.c   libpython for native hosts (hosts without Python), and the
- *                      embedded interpreter configured (PyConfig) to use the
- *                      installation of that libpython;
- *   process_exit.c     a clean process exit around pythonfmu 0.7.0's use-after-free,
- *                      and every FMI call after it a harmless refusal;
- *   direct_path.c      the hot calls (fmi2SetReal, fmi2GetReal, fmi2DoStep) served
- *                      without pythonfmu's per-call overhead;
+ *   truthful_status.c    an error the slave logged makes the call fmi2Error (pythonfmu
+ *                        answers fmi2Fatal or fmi2Discard, or fmi2OK); the shim's own
+ *                        refusals, logged under comanip's fault categories;
+ *   load_libpython.c     libpython for native hosts (hosts without Python), and the
+ *                        embedded interpreter configured (PyConfig) to use the
+ *                        installation of that libpython;
+ *   process_exit.c       a clean process exit around pythonfmu 0.7.0's use-after-free,
+ *                        and every FMI call once Python is gone a harmless no-op;
+ *   resource_location.c  fmuResourceLocation decoded (a URI) into the folder pythonfmu
+ *                        can use (it decodes nothing but %20 and crashes otherwise);
+ *   fmi2_table.c         the build's table of the GUID and the value references
+ *                        (resources/comanip_fmi2_table.txt): a wrong GUID and unknown
+ *                        value references refused with fmi2Error, never pythonfmu's fmi2Fatal;
+ *   state_machine.c      the FMI 2.0 co-simulation state machine (which call in which state);
+ *   direct_path.c        the hot calls (fmi2SetReal, fmi2GetReal, fmi2DoStep) served
+ *                        without pythonfmu's per-call overhead;
  *
  * and fmi2_api.c, the FMI 2.0 functions themselves, which load the wrapper and
- * call the others.  Build (comanip.orchestrator.fmu_build): all five .c files,
+ * call the others.  Build (comanip.orchestrator.fmu_build): all the .c files,
  *   cc -shared -fPIC -O2 -I<fmi2 headers> -I<Python headers> -DCOMANIP_LIBPYTHON_PATH=...
  *      -DCOMANIP_LIBPYTHON_SONAME=... *.c -ldl
  * The shim never links libpython: Python's C API is reached through dlsym.
@@ -29,6 +35,7 @@
 #include "fmi2Functions.h"
 
 typedef struct Fast Fast;
+typedef struct Table Table;
 
 /* One FMU instance as the host sees it. */
 typedef struct {
@@ -39,20 +46,66 @@ typedef struct {
     int error_logged; /* an error was logged during the current call */
     int logging_on;   /* what the host asked for */
     Fast *fast;       /* the direct path, NULL for a slave without one */
+    int state;        /* the FMI 2.0 co-simulation state (state_machine.c) */
+    Table *table;     /* the build's value references, NULL for an FMU without the table */
 } Shim;
+
+/* comanip's FMI log categories of an error (comanip.plant.faults): what the host reads the kind from */
+#define FAULT_CALL "comanip.call"     /* a call refused in the FMU's state, or naming no variable of it */
+#define FAULT_STEP "comanip.step"     /* a communication step or point refused */
+#define FAULT_FAILED "comanip.failed" /* anything else */
 
 /* ---- truthful_status.c */
 void shim_logger(fmi2ComponentEnvironment env, fmi2String instanceName, fmi2Status status, fmi2String category,
                  fmi2String message, ...);
 fmi2Status truthful_status(Shim *s, fmi2Status status);
+/* log "<instance>: <message>" as an error under `category`; returns fmi2Error */
+fmi2Status shim_refuse(Shim *s, const char *category, const char *format, ...)
+    __attribute__((format(printf, 3, 4)));
+/* the same before there is an instance: to the host's logger, if any */
+void host_refuse(const fmi2CallbackFunctions *functions, fmi2String instanceName, const char *category,
+                 const char *format, ...) __attribute__((format(printf, 4, 5)));
 
 /* ---- load_libpython.c */
 extern char shim_load_error[8192];
 int ensure_python(void); /* 0 with shim_load_error set if libpython cannot be had */
 
 /* ---- process_exit.c */
-extern volatile int shim_after_exit; /* set once the shim's exit handler has run */
 void release_python_state_at_exit_of(void *wrapper, const char *self_path);
+int python_released(void); /* the shim's exit handler has run */
+int python_gone(void);     /* ... or the interpreter is finalised or finalising: no call may reach Python */
+
+/* ---- resource_location.c */
+/* The resources folder fmuResourceLocation names (into dir) and what pythonfmu's wrapper must get for
+ * it (into out); 0 with the reason in why. */
+int location_for_wrapper(const char *location, char *out, size_t size, char *dir, size_t dir_size, char *why,
+                         size_t why_size);
+
+/* ---- fmi2_table.c */
+enum { T_REAL, T_INTEGER, T_BOOLEAN, T_STRING, N_TYPES };
+Table *load_table(const char *resources_dir); /* NULL: no table (another build) or unreadable */
+void free_table(Table *t);
+const char *table_guid(const Table *t);
+/* vr[0..n) all name variables of `type`, else a refusal is logged (fn: "fmi2GetReal", what: "read") */
+int known_refs(Shim *s, int type, const fmi2ValueReference vr[], size_t n, const void *values, const char *fn,
+               const char *what);
+
+/* ---- state_machine.c */
+enum {
+    ST_INSTANTIATED = 1,
+    ST_INIT = 2,
+    ST_STEP_COMPLETE = 4,
+    ST_STEP_FAILED = 8,
+    ST_TERMINATED = 16,
+    ST_FATAL = 32,
+};
+#define ST_ANY (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)
+#define MASK_GET (ST_INIT | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)
+#define MASK_SET (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE)
+#define MASK_TERMINATE (ST_STEP_COMPLETE | ST_STEP_FAILED)
+#define MASK_STATUS (ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)
+int allowed(Shim *s, int mask, const char *fn); /* else a refusal is logged */
+fmi2Status settle(Shim *s, fmi2Status status); /* after a call that reached the wrapper: fmi2Fatal is final */
 
 /* ---- direct_path.c */
 void fast_attach(Shim *s);

@@ -46,24 +46,51 @@
  * FMU copy in a process has its own shim and wrapper, hence its own handler for
  * its own pyState.
  *
- * After the handler, the interpreter may be gone (a Python host finalises it before
- * exit() runs the handlers), yet hosts still call: OMSimulator calls fmi2Terminate from a C++
- * static destructor after exit() began, a Python host that skipped fmi2Terminate and
- * fmi2FreeInstance after an error frees its instances while it shuts down.  Any such
- * call would take the GIL of a dead interpreter (SIGSEGV in PyGILState_Ensure).  So
- * the handler first sets shim_after_exit, and from then on every FMI call returns
- * without touching Python or pythonfmu: fmi2Terminate and fmi2FreeInstance as done
- * (fmi2OK: there is nothing left to release), every other call fmi2Error. */
+ * Python gone.  After the handler, or once the interpreter is finalised or finalising (a
+ * Python host runs Py_FinalizeEx before exit() runs the C handlers), hosts still call:
+ * OMSimulator calls fmi2Terminate from a C++ static destructor after exit() began, a Python
+ * host that skipped fmi2Terminate and fmi2FreeInstance after an error frees its instances
+ * while it shuts down.  Any such call would take the GIL of a dead interpreter (SIGSEGV in
+ * PyGILState_Ensure, from pythonfmu's py_safe_run or the direct path).  So python_gone() is
+ * true from the handler on (its flag), and whenever Py_IsInitialized() is 0 or
+ * Py_IsFinalizing() (_Py_IsFinalizing() before Python 3.13) is true; every FMI call checks it
+ * first (fmi2_api.c) and then returns without touching Python, pythonfmu or the host's
+ * logger (which may be gone too): fmi2FreeInstance frees only the shim's own memory,
+ * fmi2Terminate and fmi2SetDebugLogging return fmi2OK (there is nothing left to terminate),
+ * every call that needs the model fmi2Error, fmi2Instantiate NULL. */
 
 typedef void FinalizePythonInterpreterTYPE(void);
 static FinalizePythonInterpreterTYPE *p_finalizePythonInterpreter = NULL;
 
-volatile int shim_after_exit = 0;
+static volatile int after_exit = 0; /* set once the exit handler has run */
 
 static void release_python_state_at_exit(void)
 {
-    shim_after_exit = 1; /* from here on every FMI call is refused without touching Python (fmi2_api.c) */
+    after_exit = 1; /* from here on no FMI call reaches Python (python_gone) */
     p_finalizePythonInterpreter();
+}
+
+int python_released(void) { return after_exit; }
+
+typedef int PyFlagTYPE(void);
+
+int python_gone(void)
+{
+    static PyFlagTYPE *is_initialized = NULL, *is_finalizing = NULL;
+    if (after_exit) {
+        return 1;
+    }
+    if (is_initialized == NULL) {
+        is_initialized = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+        is_finalizing = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "Py_IsFinalizing"); /* Python >= 3.13 */
+        if (is_finalizing == NULL) {
+            is_finalizing = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "_Py_IsFinalizing");
+        }
+        if (is_initialized == NULL) {
+            return 1; /* no Python in the process: nothing an instance could be served with */
+        }
+    }
+    return !is_initialized() || (is_finalizing != NULL && is_finalizing());
 }
 
 /* Right after the wrapper is loaded (so after its static destructors were

@@ -36,3 +36,32 @@ fmi2Status truthful_status(Shim *s, fmi2Status status)
     /* an error logged during the call makes OK, Warning and Discard an Error */
     return (s->error_logged && status < fmi2Error) ? fmi2Error : status;
 }
+
+/* The shim's own refusals: "<instance>: <message>" with status fmi2Error under a comanip fault category
+ * (a host decides from the category, fmu_messages.py), like the slave's (ComanipSlave.error). */
+fmi2Status shim_refuse(Shim *s, const char *category, const char *format, ...)
+{
+    char text[4096];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    shim_logger(s, s->name, fmi2Error, category, "%s: %s", s->name, text);
+    return fmi2Error;
+}
+
+void host_refuse(const fmi2CallbackFunctions *functions, fmi2String instanceName, const char *category,
+                 const char *format, ...)
+{
+    if (functions == NULL || functions->logger == NULL) {
+        return;
+    }
+    const char *name = instanceName ? instanceName : "";
+    char message[8000], text[8192];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(message, sizeof message, format, args);
+    va_end(args);
+    snprintf(text, sizeof text, "%s: %s", name, message); /* one "%s" argument: the simplest for any host */
+    functions->logger(functions->componentEnvironment, name, fmi2Error, category, "%s", text);
+}
