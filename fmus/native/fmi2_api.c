@@ -185,8 +185,11 @@ void fmi2FreeInstance(fmi2Component c)
     if (s == NULL) {
         return;
     }
-    if (python_gone()) {
-        return; /* the process is ending: the wrapper's objects and the direct path's went with Python */
+    if (python_gone()) { /* the process is ending: the wrapper's objects and the direct path's went with Python */
+        free_table(s->table);
+        free(s->name);
+        free(s); /* only the shim's own memory (s->fast holds Python objects: left alone) */
+        return;
     }
     fast_detach(s);
     if (s->state != ST_FATAL) { /* after fmi2Fatal pythonfmu has released the instance's objects already */
