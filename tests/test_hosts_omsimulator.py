@@ -76,6 +76,7 @@ def _cli(oms, target, cwd, *options, timeout=600):
 
 def _api(oms, archive, cwd, stop, finish="terminate", timeout=600):
     """OMSimulator's Python API on ``archive`` in a child process: (run, log text, result file)."""
+    import_optional("lxml", "lxml (OMSimulator's Python package needs it: pip install -e '.[test]')")
     result = Path(cwd) / "r.mat"
     tmp = Path(cwd) / "tmp"  # where the API extracts the archive (and leaves an empty folder per instantiate)
     tmp.mkdir(exist_ok=True)
