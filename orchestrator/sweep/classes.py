@@ -6,17 +6,18 @@ In order, the first that holds:
   parameter, a missing FMU, a crash): nothing is known about the loop;
 * ``diverged``: the loop left its bounds (the controller's |F_hat| <= 10 F_H_max or its torque bound,
   a non-finite state): the FMU stopped the run with a ``diverged`` fault;
+* ``saturated``: the human was at its force limit F_max for more than ``SATURATED_SHARE`` of the
+  steps: the person could not push as the loop demanded (an unstable loop held by the saturation
+  looks like this: bounded, far off);
 * ``growing``: the run ended, but the estimate error |F_hat - F_H| at the window ends grew over its
   end: its max over the last ``GROWTH_SPAN_S`` = 0.5 s exceeds the max over the 0.5 s before
   (``estimate_error_growth`` > ``GROWTH_RATIO``) and ``GROWTH_FLOOR_N`` (a settled error wanders
   below that): an unstable loop too slow to diverge within the horizon;
-* ``saturated``: the human was at its force limit F_max for more than ``SATURATED_SHARE`` of the
-  steps: the person could not push as the loop demanded (an unstable loop held by the saturation
-  looks like this: bounded, far off);
 * ``stable``: none of these.
 
-A baseline run (no estimate) is never ``growing``.  The thresholds are module constants, stated in
-the table's metadata.
+A run whose human saturated is ``saturated`` whatever its error does (a limit cycle held by the
+saturation has an error growth of about 1).  A baseline run (no estimate) is never ``growing``.
+The thresholds are module constants, stated in the table's metadata.
 """
 
 from ..cosim.metrics import GROWTH_SPAN_S
@@ -40,10 +41,10 @@ def point_class(status, metrics):
     if status == "diverged":
         return DIVERGED
     metrics = metrics or {}
-    growth, last = metrics.get("estimate_error_growth"), metrics.get("estimate_error_last_N")
-    if growth is not None and last is not None and growth > GROWTH_RATIO and last > GROWTH_FLOOR_N:
-        return GROWING
     share = metrics.get("saturated_fraction")
     if share is not None and share > SATURATED_SHARE:
         return SATURATED
+    growth, last = metrics.get("estimate_error_growth"), metrics.get("estimate_error_last_N")
+    if growth is not None and last is not None and growth > GROWTH_RATIO and last > GROWTH_FLOOR_N:
+        return GROWING
     return STABLE
