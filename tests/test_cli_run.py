@@ -383,3 +383,23 @@ def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):
     run = OnATerminal("run", "--mode", "es", "--stop-time", "0.05", "--out", str(tmp_path))
     status, _, err = run.finish()
     assert status == 0 and "es: loading the FMUs ..." in err and "drawing the figures ..." in err, err
+
+
+def test_a_signal_after_the_simulation_keeps_the_modes_metrics(fmus, tmp_path, monkeypatch):
+    """Ctrl-C while a mode's metrics are computed (its simulation done): exit 130, and metrics.json, marked
+    interrupted, still holds that mode's numbers beside its CSV."""
+    from comanip.orchestrator.cli import main
+    from comanip.orchestrator.cosim import metrics
+
+    real = metrics.mode_metrics
+
+    def interrupted_metrics(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # arrives while the metrics are computed (shielded: only noted)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(metrics, "mode_metrics", interrupted_metrics)
+    status = main(["run", "--mode", "es", "--stop-time", "0.05", "--no-plots", "--out", str(tmp_path)])
+    assert status == 130
+    m = strict_json(tmp_path / "metrics.json")
+    assert m["provenance"]["status"] == "interrupted" and (tmp_path / "es.csv").is_file()
+    assert m["es"]["status"] == "complete" and m["es"]["steps"] == 500 and "amplification_felt" in m["es"]
