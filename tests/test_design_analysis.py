@@ -206,7 +206,7 @@ def test_cycle_above_300_hz_breaks_no_rule():
 def test_cycle_warns_for_each_broken_rule():
     c = cycle_check(0.1, 0.08, 1.0, settling=0.09)  # 10 Hz, T0 below settling, short amplification
     kinds = sorted(w.split(":")[0] for w in c.warnings)
-    assert kinds == ["amplification_commanded", "estimation", "human bandwidth", "vibration"]
+    assert kinds == ["amplification", "estimation", "human bandwidth", "vibration"]
     assert any("perceptible even at low amplitudes" in w for w in c.warnings)
 
 
