@@ -2,9 +2,10 @@
 
 import errno
 import json
+import os
 
 import pytest
-from comanip.orchestrator.cli.outputs import KNOWN_NAMES, OutputFolder, WriteFailed, partial_name
+from comanip.orchestrator.cli.outputs import OutputFolder, WriteFailed, file_record, partial_name
 from comanip.orchestrator.errors import UserError
 from comanip.orchestrator.files import write_atomic
 
@@ -13,20 +14,105 @@ def test_partial_name():
     assert partial_name("es.csv") == "es.partial.csv" and partial_name("mine.dat") == "mine.partial.dat"
 
 
-def test_begin_removes_the_previous_runs_files_and_nothing_else(tmp_path):
-    for name in ("es.csv", "baseline.csv", "fig6_estimation.png", "mine.csv", "mine.partial.csv", "notes.txt"):
-        (tmp_path / name).write_text("old")
-    (tmp_path / "metrics.json").write_text(json.dumps({"provenance": {"files": ["mine.csv", "../escape.txt",
-                                                                                "/etc/passwd"]}}))
+def _previous_run(folder, files, listed):
+    """A folder as a previous comanip run left it: ``files`` {name: text}; its metrics.json lists ``listed``
+    (a name: its true record; (name, text): the record of other contents; a plain string entry for 'old:name')."""
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    records = []
+    for entry in listed:
+        if isinstance(entry, tuple):
+            records.append(file_record(entry[0], entry[1].encode()))
+        elif entry.startswith("old:"):
+            records.append(entry[4:])  # an older comanip's record: names only
+        else:
+            records.append(file_record(entry, (folder / entry).read_bytes()))
+    doc = {"provenance": {"run_id": "0" * 32, "status": "complete", "comanip": {"version": "0.1.0"},
+                          "files": records}}
+    (folder / "metrics.json").write_text(json.dumps(doc))
+
+
+def test_begin_removes_only_the_previous_runs_files_it_can_prove(tmp_path):
+    _previous_run(tmp_path, {"es.csv": "ours", "baseline.csv": "edited since", "fig6_estimation.png": "old",
+                             "mine.csv": "the user's", "notes.txt": "the user's"},
+                  ["es.csv", ("baseline.csv", "as written"), "old:fig6_estimation.png", ("../escape.txt", "outside"),
+                   ("/etc/passwd", "")])
     (tmp_path.parent / "escape.txt").write_text("outside")
     out = OutputFolder(tmp_path)
+    out.claim(["es.csv", "es.partial.csv"])
     out.begin()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.partial.csv", "notes.txt"]  # not listed: kept
-    assert (tmp_path.parent / "escape.txt").exists()  # only plain names inside the folder are removed
-    (tmp_path / "es.csv").write_text("new")
+    # es.csv: listed with its size and SHA-256, unchanged: removed, with the record; the rest stays
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["baseline.csv", "fig6_estimation.png", "mine.csv",
+                                                          "notes.txt"]
+    assert (tmp_path.parent / "escape.txt").exists()  # only plain names inside the folder
+    out.write("es.csv", "new")
     out.begin()  # once per run
     assert (tmp_path / "es.csv").read_text() == "new"
-    assert "metrics.json" in KNOWN_NAMES and "baseline.partial.csv" in KNOWN_NAMES
+    assert out.file_records() == [file_record("es.csv", b"new")]
+
+
+@pytest.mark.parametrize("claimed, why", [
+    ("baseline.csv", "is not a file of the previous comanip run"),  # edited since the run wrote it
+    ("fig6_estimation.png", "is not a file of the previous comanip run"),  # an older record: no hash
+    ("mine.csv", "is not a file of the previous comanip run"),  # never comanip's
+])
+def test_claim_refuses_to_replace_what_it_cannot_prove(tmp_path, claimed, why):
+    _previous_run(tmp_path, {"baseline.csv": "edited", "fig6_estimation.png": "old", "mine.csv": "the user's"},
+                  [("baseline.csv", "as written"), "old:fig6_estimation.png"])
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    with pytest.raises(UserError, match=f"{claimed} {why}.*comanip does not replace it"):
+        OutputFolder(tmp_path).claim([claimed])
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_a_metrics_json_that_is_not_comanips_is_never_replaced(tmp_path):
+    (tmp_path / "thesis.tex").write_text("years of work")
+    (tmp_path / "metrics.json").write_text('{"provenance": {"files": ["thesis.tex"]}}')  # issue 24, item 1
+    with pytest.raises(UserError, match=r"metrics\.json is not the record of a comanip run"):
+        OutputFolder(tmp_path).claim(["es.csv"])
+    out = OutputFolder(tmp_path)
+    with pytest.raises(UserError, match="not the record of a comanip run"):
+        out.begin()  # also without claim()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json", "thesis.tex"]
+
+
+@pytest.mark.parametrize("make, kind", [
+    (lambda p: os.mkfifo(p), "a FIFO"),  # a FIFO hung the run (issue 24, item 4)
+    (lambda p: os.symlink("/dev/zero", p), "a symbolic link"),  # /dev/zero grew the process to 23.5 GB
+    (lambda p: p.mkdir(), "a folder"),
+])
+def test_a_metrics_json_that_is_not_a_regular_file_is_not_read(tmp_path, make, kind):
+    make(tmp_path / "metrics.json")
+    with pytest.raises(UserError, match=f"metrics\\.json is {kind}, not a regular file"):
+        OutputFolder(tmp_path).claim(["es.csv"])
+
+
+def test_a_large_metrics_json_is_not_comanips(tmp_path, monkeypatch):
+    monkeypatch.setattr("comanip.orchestrator.cli.outputs.MAX_RECORD_BYTES", 100)
+    (tmp_path / "metrics.json").write_text(json.dumps({"x": "y" * 200}))
+    with pytest.raises(UserError, match="is larger than"):
+        OutputFolder(tmp_path).claim([])
+
+
+def test_claim_refuses_an_output_that_is_an_input(tmp_path):
+    (tmp_path / "p.ssv").write_text("<ssv/>")
+    with pytest.raises(UserError, match=r"p\.ssv is this run's input \(--ssv p\.ssv\)"):
+        OutputFolder(tmp_path, "--output-file", tmp_path / "p.ssv").claim(["p.ssv"], [("--ssv p.ssv",
+                                                                                       tmp_path / "p.ssv")])
+    assert (tmp_path / "p.ssv").read_text() == "<ssv/>"
+
+
+def test_a_name_that_appears_during_the_run_is_not_replaced(tmp_path):
+    out = OutputFolder(tmp_path)
+    out.claim(["es.csv"])
+    out.create()
+    out.begin()
+    out.write("metrics.json", "{}")
+    (tmp_path / "es.csv").write_text("the user's, made meanwhile")
+    with pytest.raises(WriteFailed, match="appeared during the run"):
+        out.write("es.csv", "time\n0.0\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["es.csv"]  # this run's metrics.json went, not theirs
+    assert (tmp_path / "es.csv").read_text() == "the user's, made meanwhile"
 
 
 def test_a_failed_write_removes_this_runs_files_and_leaves_no_temporary(tmp_path, monkeypatch):
@@ -71,3 +157,9 @@ def test_check_and_create_refuse_what_cannot_hold_results(tmp_path):
     out.create()
     out.abandon()  # nothing written: the folders it made go again
     assert not (tmp_path / "new").exists()
+    for name, target in (("loop", "loop"), ("dangling", "nowhere")):  # issue 24, item 9: not "File exists"
+        os.symlink(target, tmp_path / name)
+        with pytest.raises(UserError, match="a symbolic link that leads nowhere"):
+            OutputFolder(tmp_path / name).check()
+        with pytest.raises(UserError, match=f"{name}: a symbolic link that leads nowhere"):
+            OutputFolder(tmp_path / name / "below").check()

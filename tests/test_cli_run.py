@@ -1,5 +1,6 @@
 """`comanip run` end to end, as a user calls it (subprocesses)."""
 
+import hashlib
 import json
 import os
 import pty
@@ -137,8 +138,12 @@ def test_short_run_writes_every_file_and_its_provenance(fmus, tmp_path):
     assert p["host"]["cpu_count"] == os.cpu_count() and p["comanip"]["version"]
     if (REPO / ".git").exists():
         assert re.fullmatch(r"[0-9a-f]{40}", p["comanip"]["git"]["commit"])
-    assert set(p["files"]) == {"es.csv", "baseline.csv", "fig6_estimation.png", "fig7_displacement.png",
-                               "fig8_human_force.png", "mass_and_amplification.png"}
+    assert {f["name"] for f in p["files"]} == {"es.csv", "baseline.csv", "fig6_estimation.png",
+                                               "fig7_displacement.png", "fig8_human_force.png",
+                                               "mass_and_amplification.png"}
+    for f in p["files"]:  # what a later run needs to prove the file is comanip's (README, "comanip run")
+        data = (tmp_path / f["name"]).read_bytes()
+        assert f["size"] == len(data) and f["sha256"] == hashlib.sha256(data).hexdigest()
     es_params = p["parameters"]["es"]
     assert es_params["Controller.Phi"] == {"value": 2.5, "source": "--set Controller.Phi=2.5"}
     assert es_params["Controller.mode"]["value"] == 1 and p["parameters"]["baseline"]["Controller.mode"]["value"] == 0

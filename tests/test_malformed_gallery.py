@@ -50,7 +50,8 @@ def _as_case(entry):
 CLI_CASES = list(archive_cases.CASES)
 if cli_cases is not None and not hasattr(cli_cases, "run_case"):  # cases in this file's form: this runner
     CLI_CASES += [_as_case(c) for c in cli_cases.CASES]
-OWN_RUNNER_CASES = list(cli_cases.CASES) if cli_cases is not None and hasattr(cli_cases, "run_case") else []
+OWN_RUNNER_CASES = (list(cli_cases.CASES) + list(getattr(cli_cases, "KEEPS", []))
+                    if cli_cases is not None and hasattr(cli_cases, "run_case") else [])
 
 
 @pytest.fixture(scope="session")

@@ -1,33 +1,60 @@
-"""The output folder of ``comanip run``: it only ever shows the files of one run.
+"""The output folder of ``comanip run``: it shows the files of one run, and never loses a file of the user's.
 
-Before anything is simulated the folder is checked (a file, a path below a file,
-a folder that cannot be written are one-line errors) and nothing in it changes.
-Once the first FMU set-up has succeeded (``begin``), the files of the previous
-run are removed: its metrics.json first, then the files it lists, then every
-name a run of comanip may write.  From then on the folder holds only this run's
-files, each written atomically (``orchestrator.files.write_atomic``); a write
-that fails (a full disk) removes this run's files again, so that what is left
-is never a complete-looking set.
+The rule for what a run may remove or replace (README, "comanip run"): only a file it can prove
+comanip wrote — one listed in the previous run's metrics.json with its size and SHA-256 and
+unchanged since (same size, same SHA-256, a regular file) — or a file it wrote itself.  Anything
+else stays: a file comanip never wrote, one changed since, one whose record has no hash, a
+symbolic link, a FIFO.  The previous run's metrics.json is replaced only if it is a comanip
+run's record (``RECORD``), read as a regular file of at most ``MAX_RECORD_BYTES``.
+
+The steps of a run:
+
+* ``check()``: before anything is simulated, the folder can hold results (not a file, not below a
+  file, not a dangling symbolic link); nothing in it changes.
+* ``claim(names, inputs)``: the names this run may write (metrics.json, each mode's CSV and
+  partial CSV, the figures) and the run's input files.  A name that is one of the inputs, or
+  that exists and is not provably the previous run's, is a one-line error (exit 2): the run
+  would replace a file of the user's.  Nothing is written or removed yet.
+* ``create()``: the folder (and its parents) are made and a probe file shows they can be written.
+* ``begin()``: once the first FMU set-up has succeeded, the previous run's provable files are
+  removed, its metrics.json last; each is checked again just before.
+* ``write(name, data)``: atomically (``orchestrator.files.write_atomic``), recording size and
+  SHA-256 for this run's metrics.json; a write that fails (a full disk) removes this run's files
+  again, so that what is left is never a complete-looking set.  A claimed name that appeared in
+  the folder meanwhile is not overwritten.
 """
 
+import errno
+import hashlib
 import json
 import os
+import re
+import stat
+import tempfile
 from pathlib import Path
 
 from ..files import write_atomic
 from .errors import UserError
 
-__all__ = ["OutputFolder", "WriteFailed", "KNOWN_NAMES", "partial_name"]
+__all__ = ["OutputFolder", "WriteFailed", "FIGURES", "RECORD", "MAX_RECORD_BYTES", "partial_name", "file_record",
+           "provable_files"]
 
 FIGURES = ("fig6_estimation.png", "fig7_displacement.png", "fig8_human_force.png", "mass_and_amplification.png")
-KNOWN_NAMES = ("metrics.json", *(f"{m}{s}" for m in ("es", "baseline", "run") for s in (".csv", ".partial.csv")),
-               *FIGURES)
+RECORD = "metrics.json"  # the run's record: its numbers and its provenance (which lists the files it wrote)
+MAX_RECORD_BYTES = 64 * 1024 * 1024  # a metrics.json is ~30 KB; a larger one is not comanip's
+_RUN_ID = re.compile(r"[0-9a-f]{32}")
+_SHA256 = re.compile(r"[0-9a-f]{64}")
 
 
 def partial_name(name):
     """'es.csv' -> 'es.partial.csv' (the name of a run that stopped early)."""
     p = Path(name)
     return f"{p.stem}.partial{p.suffix or '.csv'}"
+
+
+def file_record(name, data):
+    """{'name', 'size' [bytes], 'sha256'} of the bytes ``data`` written as ``name`` (metrics.json's provenance)."""
+    return {"name": name, "size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
 
 
 class WriteFailed(UserError):
@@ -38,36 +65,165 @@ def _describe(exc):
     return exc.strerror or str(exc) if isinstance(exc, OSError) else str(exc)
 
 
+def _plain(name):
+    return (isinstance(name, str) and name not in ("", ".", "..") and "/" not in name and "\0" not in name
+            and not (os.altsep and os.altsep in name))
+
+
+def _lstat(path):
+    try:
+        return os.lstat(path)
+    except OSError as exc:
+        if exc.errno in (errno.ENOENT, errno.ENOTDIR, errno.ELOOP):  # nothing there (or not reachable)
+            return None
+        raise
+
+
+def _kind(st):
+    from ..system.xmlsafe import file_kind
+
+    return file_kind(st.st_mode)
+
+
+def _read_record(path):
+    """The provenance of the comanip metrics.json at ``path``; ValueError (the reason) if it is not one."""
+    from ..system.xmlsafe import NotRegularFile, read_regular
+
+    st = _lstat(path)
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{_kind(st)}, not a regular file")
+    try:
+        data = read_regular(path, MAX_RECORD_BYTES)
+    except NotRegularFile as exc:
+        raise ValueError(str(exc).rpartition(": ")[2]) from None
+    except OSError as exc:
+        raise ValueError(f"cannot read it: {_describe(exc)}") from None
+    if len(data) > MAX_RECORD_BYTES:
+        raise ValueError(f"larger than {MAX_RECORD_BYTES // 2**20} MiB")
+    try:
+        doc = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        raise ValueError("not JSON") from None
+    prov = doc.get("provenance") if isinstance(doc, dict) else None
+    if not (isinstance(prov, dict) and isinstance(prov.get("run_id"), str) and _RUN_ID.fullmatch(prov["run_id"])
+            and isinstance(prov.get("comanip"), dict) and isinstance(prov.get("files", []), list)):
+        raise ValueError("not the record of a comanip run (no provenance with a run_id)")
+    return prov
+
+
+def _sha256_of(path, size):
+    """SHA-256 of the regular file ``path`` if it has ``size`` bytes, else None (never follows a link)."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError:
+        return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size != size:
+            return None
+        h = hashlib.sha256()
+        while True:
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            h.update(chunk)
+        return h.hexdigest()
+    finally:
+        os.close(fd)
+
+
+def provable_files(folder, provenance):
+    """{name: record} of the files ``provenance`` lists that are still exactly as that run wrote them."""
+    out = {}
+    for rec in provenance.get("files") or []:
+        if not isinstance(rec, dict):
+            continue  # an older record (names only): nothing to prove a file with
+        name, size, digest = rec.get("name"), rec.get("size"), rec.get("sha256")
+        if (not _plain(name) or name == RECORD or isinstance(size, bool) or not isinstance(size, int)
+                or not isinstance(digest, str) or not _SHA256.fullmatch(digest)):
+            continue
+        if _sha256_of(Path(folder) / name, size) == digest:
+            out[name] = rec
+    return out
+
+
 class OutputFolder:
     def __init__(self, path, option="--out", shown=None):
         self.path = Path(path)
         self.option = option
         self.shown = shown if shown is not None else self.path  # what the user gave (--output-file: the file)
         self.written = []  # names this run wrote, in order
+        self.records = {}  # name -> file_record of what this run wrote
+        self.claimed = None  # names this run may write (claim)
+        self.previous = {}  # name -> record: the previous run's files, provably unchanged (claim)
+        self.created = []  # folders create() made
         self.begun = False
 
+    # ------------------------------------------------------------------ before the run
     def check(self):
-        """Refuse a path that is a file or lies below one (nothing is created)."""
+        """Refuse a path that is a file, lies below one, or is a symbolic link to nothing (nothing is created)."""
         p, shown = self.path, f"{self.option} {self.shown}"
-        if p.exists() and not p.is_dir():
-            raise UserError(f"{shown}: {p} is a file, not a folder" if p != self.shown else f"{shown}: is a file, "
-                            "not a folder")
-        for parent in p.parents:
-            if parent.exists():
-                if not parent.is_dir():
-                    raise UserError(f"{shown}: {parent} is a file, not a folder")
+        for folder in (p, *p.parents):
+            st = _lstat(folder) if str(folder) not in ("", ".") else None
+            if st is None:
+                continue
+            if stat.S_ISLNK(st.st_mode) and not folder.exists():
+                what = "" if folder == p else f"{folder}: "
+                raise UserError(f"{shown}: {what}a symbolic link that leads nowhere (dangling, or a loop)")
+            if folder.exists() and not folder.is_dir():
+                if folder == p:
+                    raise UserError(f"{shown}: {p} is a file, not a folder" if p != self.shown else
+                                    f"{shown}: is a file, not a folder")
+                raise UserError(f"{shown}: {folder} is a file, not a folder")
+            if folder.exists():
                 break
+
+    def claim(self, names, inputs=()):
+        """Refuse the run if writing ``names`` in the folder could lose a file of the user's (module doc).
+
+        ``inputs``: (how the run names it, path) of every file the run reads (system, parameter sets, FMUs).
+        """
+        self.claimed = list(dict.fromkeys([RECORD, *names]))
+        shown = f"{self.option} {self.shown}"
+        for name in self.claimed:
+            target = self.path / name
+            for what, path in inputs:
+                if _same_file(target, path):
+                    raise UserError(f"{shown}: {target} is this run's input ({what}): give another output file")
+        self.previous = self._previous_files(shown)
+        for name in self.claimed:
+            target = self.path / name
+            st = _lstat(target)
+            if st is None or name == RECORD or name in self.previous:
+                continue
+            if not stat.S_ISREG(st.st_mode):
+                why = f"is {_kind(st)}"
+            else:
+                why = "is not a file of the previous comanip run (not in its metrics.json with this size and SHA-256)"
+            raise UserError(f"{shown}: {target} {why}: comanip does not replace it; move it or give another folder")
+
+    def _previous_files(self, shown):
+        """{name: record} of the previous run's provable files; UserError if its metrics.json is not comanip's."""
+        record = self.path / RECORD
+        if _lstat(record) is None:
+            return {}
+        try:
+            provenance = _read_record(record)
+        except ValueError as exc:
+            raise UserError(f"{shown}: {record} is {exc}: comanip does not replace it; move it or give another "
+                            "folder") from None
+        return provable_files(self.path, provenance)
 
     def create(self):
         """Create the folder (and its parents) and make sure a file can be written in it."""
-        missing = [p for p in (self.path, *self.path.parents) if not p.exists()]
+        missing = [p for p in (self.path, *self.path.parents) if _lstat(p) is None]
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             self.created = missing
-            probe = self.path / f".comanip-probe-{os.getpid()}"
-            with open(probe, "w") as f:
-                f.write("x")
-            probe.unlink()
+            fd, probe = tempfile.mkstemp(prefix=".comanip-probe-", dir=self.path)
+            os.close(fd)
+            os.unlink(probe)
         except OSError as exc:
             raise UserError(f"{self.option} {self.shown}: cannot write there: {_describe(exc)}") from None
 
@@ -75,52 +231,74 @@ class OutputFolder:
         """After a run that wrote nothing: remove the folders ``create`` made (if they are still empty)."""
         if self.written:
             return
-        for folder in getattr(self, "created", []):
+        for folder in self.created:
             try:
                 folder.rmdir()
             except OSError:
                 break
 
+    # ------------------------------------------------------------------ the run
     def begin(self):
-        """Remove the previous run's files (once)."""
+        """Remove the previous run's files that are provably its (once), its metrics.json last."""
         if self.begun:
             return
         self.begun = True
-        names = []
-        metrics = self.path / "metrics.json"
-        try:
-            old = json.loads(metrics.read_text())
-            files = (old.get("provenance") or {}).get("files") or []
-            names = [n for n in (files.values() if isinstance(files, dict) else files) if isinstance(n, str)]
-        except (OSError, ValueError, AttributeError):
-            pass
-        for name in ["metrics.json", *names, *KNOWN_NAMES]:
-            if not name or os.sep in name or (os.altsep and os.altsep in name) or name in (".", ".."):
-                continue  # only plain names inside the folder
+        shown = f"{self.option} {self.shown}"
+        current = self._previous_files(shown)  # again: the folder may have changed since claim()
+        for name in self.claimed or ():
+            st = _lstat(self.path / name)
+            if st is not None and name != RECORD and name not in current:
+                raise UserError(f"{shown}: {self.path / name} appeared during the set-up and is not comanip's: "
+                                "comanip does not replace it")
+        for name in [*current, RECORD]:
             target = self.path / name
             try:
-                if target.is_file() or target.is_symlink():
+                if _lstat(target) is not None:
                     target.unlink()
             except OSError as exc:
                 raise WriteFailed(f"{target}: cannot remove the previous run's file: {_describe(exc)}") from None
+        self.previous = {}
 
     def write(self, name, data):
         """Write ``data`` (str or bytes) as ``name`` atomically; a failure removes this run's files (WriteFailed)."""
         target = self.path / name
+        if self.claimed is not None and name not in self.claimed:
+            raise ValueError(f"{name}: not a name this run claimed")  # a programming error, never the user's
+        if name not in self.written and _lstat(target) is not None:
+            self.discard()
+            raise WriteFailed(f"{target}: appeared during the run and is not this run's: not replaced (this run's "
+                              "files were removed)")
+        raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
         try:
-            write_atomic(target, data)
+            write_atomic(target, raw)
         except OSError as exc:
             self.discard()
             raise WriteFailed(f"{target}: cannot write: {_describe(exc)} (this run's files were removed)") from None
         if name not in self.written:
             self.written.append(name)
+        self.records[name] = file_record(name, raw)
         return target
+
+    def file_records(self):
+        """[file_record] of this run's files but metrics.json, in the order written (for its provenance)."""
+        return [self.records[n] for n in self.written if n != RECORD]
 
     def discard(self):
         """Remove every file this run wrote, its metrics.json (the run's claim to the folder) first."""
-        for name in ["metrics.json", *self.written]:
+        for name in sorted(self.written, key=lambda n: n != RECORD):
             try:
                 (self.path / name).unlink()
             except OSError:
                 pass
         self.written = []
+        self.records = {}
+
+
+def _same_file(target, path):
+    """True if ``target`` (may not exist) and ``path`` are one file (or would be: the same resolved path)."""
+    try:
+        if os.path.exists(target) and os.path.exists(path):
+            return os.path.samefile(target, path)
+        return os.path.realpath(target) == os.path.realpath(path)
+    except OSError:
+        return False

@@ -35,7 +35,7 @@ from ..scenario import RunRequest, make_plan, open_system
 from ..scenario.plan import check_request
 from ..scenario.run import cycle_settings, master_options
 from .errors import HelpFormatter, Interrupted, UserError, busy
-from .outputs import OutputFolder, partial_name
+from .outputs import FIGURES, RECORD, OutputFolder, partial_name
 from .stops import StopRequests
 
 __all__ = ["add_parser", "Progress", "request_of"]
@@ -171,6 +171,7 @@ def run(args):
         except UserError as exc:
             raise UserError(show(str(exc))) from None
         stops.check()
+        out.claim(output_names(plan, args), input_files(plan, args, show))
         for note in plan.notes:
             print(f"note: {note}")
         out.create()
@@ -178,6 +179,34 @@ def run(args):
             return Session(args, plan, out, stops, show, ssd_shown).execute()
         finally:
             out.abandon()  # a run that wrote nothing (refused at set-up, a full disk) leaves no empty folder
+
+
+def output_names(plan, args):
+    """The names this run may write in its folder: metrics.json, each mode's CSV and partial CSV, the figures.
+
+    UserError if --output-file names one of the others (its CSV would replace the run's metrics.json or a figure).
+    """
+    csvs = [n for m in plan.modes for n in (plan.csv_names[m], partial_name(plan.csv_names[m]))]
+    others = [RECORD, *([] if args.no_plots else FIGURES)]
+    if args.output_file is not None:
+        clash = [n for n in csvs if n in (RECORD, *FIGURES)]
+        if clash:
+            raise UserError(f"--output-file {args.output_file}: {clash[0]} is the name of the run's "
+                            f"{'record' if clash[0] == RECORD else 'figure'}: give the CSV another name")
+    return csvs + others
+
+
+def input_files(plan, args, show):
+    """(how the run names it, path) of every file the run reads: the system, its parameter sets, --ssv, the FMUs."""
+    system = plan.system
+    base = Path(system.base_dir or ".")
+    files = [(f"--ssp {args.ssp}", args.ssp)] if args.ssp is not None else []
+    if system.ssd_path is not None:
+        files.append((f"the system {show(str(system.ssd_path))}", system.ssd_path))
+    files += [(f"its parameter set {show(str(base / s))}", base / s) for s in system.parameter_sources]
+    files += [(f"--ssv {p}", p) for p in plan.ssv_files]
+    files += [(f"the FMU {f.shown}", f.path) for f in plan.fmus.values()]
+    return files
 
 
 class Session:
@@ -227,7 +256,7 @@ class Session:
         self.provenance["status"] = status
         if status != "running":
             self.provenance["ended"] = pv.now()
-        self.provenance["files"] = [n for n in self.out.written if n != "metrics.json"]
+        self.provenance["files"] = self.out.file_records()  # name, size, SHA-256: what a later run may remove
         doc = {**self.metrics, "provenance": self.provenance}
         with self.stops.shielded():
             self.out.write("metrics.json", json_text(doc))

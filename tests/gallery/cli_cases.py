@@ -9,19 +9,23 @@ Each case in ``CASES`` is a dict:
 * ``words``: texts the one line on stderr must contain; the first names the option, file or parameter;
 * ``absent``: paths (relative to the working folder) that must not exist afterwards;
 * ``files`` (optional): {relative path: str or bytes} written into the working folder first;
+  ``links`` (optional): {relative path: target} symbolic links made there; ``fifos``: FIFOs made there;
 * ``setup`` (optional): a condition the runner creates: ``"readonly-out"`` (the folder ``ro`` cannot be
   written: a read-only mount, or mode 0555 for a user other than root), ``"full-disk"`` (``full`` is a
   256 KiB file system: the CSV does not fit), ``"file-size-limit"`` (RLIMIT_FSIZE of 512 KiB: writing the
   CSV fails as on a full disk).  A runner that cannot create it skips the case.
 
-Every runner also asserts, for every case: exactly one line on stderr, no traceback, nothing in the
-working folder but the case's own files and ``out``, no temporary file or folder left (TMPDIR is the
-runner's own), and no complete-looking result (no ``<mode>.csv``, no metrics.json saying "complete").
+Every runner also asserts, for every case: exactly one line on stderr, no traceback, every file that was
+in the working folder before (the user's) still there and unchanged, nothing in the working folder but the
+case's own files and ``out``, no temporary file or folder left (TMPDIR is the runner's own), and no
+complete-looking result (no ``<mode>.csv``, no metrics.json saying "complete").  A case of ``status`` 0
+(``KEEPS``: a run beside the user's files that must succeed) has no line on stderr, its ``words`` on
+stdout, and its results; the user's files stay as they were all the same.
 Cases that need a type check of an SSV/SSD against an FMU (e.g. an SSV Boolean for a Real parameter)
 belong to the system readers' gallery, not here.
 """
 
-__all__ = ["CASES", "SHORT", "run_case"]
+__all__ = ["CASES", "KEEPS", "SHORT", "run_case"]
 
 SHORT = ["--mode", "es", "--stop-time", "0.01", "--no-plots", "--out", "out"]  # a run that would be quick
 
@@ -153,6 +157,30 @@ CASES = [
           setup="full-disk"),
     _case("file-too-large-while-writing", _run("--mode", "es", "--stop-time", "0.3", "--no-plots", "--out", "out"),
           ["out/es.csv", "cannot write"], absent=["out/es.csv", "out/metrics.json"], setup="file-size-limit"),
+    # ------------------------------------------------------ the user's files in the output folder (issue 24, 1-4, 9)
+    _case("metrics-json-forged", _run(*SHORT), ["--out out", "out/metrics.json", "not the record of a comanip run"],
+          absent=[], files={"out/thesis.tex": "years of work",
+                            "out/metrics.json": '{"provenance":{"files":["thesis.tex"]}}'}),
+    _case("metrics-json-a-fifo", _run(*SHORT), ["--out out", "out/metrics.json", "a FIFO"], absent=[],
+          fifos=["out/metrics.json"]),
+    _case("metrics-json-to-dev-zero", _run(*SHORT), ["--out out", "out/metrics.json", "a symbolic link"], absent=[],
+          links={"out/metrics.json": "/dev/zero"}),
+    _case("output-file-beside-the-users-figure", ["run", "--mode", "es", "--stop-time", "0.01",
+                                                  "--output-file", "out/my.csv"],
+          ["--output-file out/my.csv", "out/fig7_displacement.png", "comanip does not replace it"], absent=[],
+          files={"out/baseline.csv": "mine", "out/run.csv": "mine", "out/fig7_displacement.png": "mine"}),
+    _case("out-holds-the-users-es-csv", _run(*SHORT), ["--out out", "out/es.csv", "not a file of the previous"],
+          absent=[], files={"out/es.csv": "my own es.csv"}),
+    _case("output-file-is-the-ssv", _run("--mode", "es", "--stop-time", "0.01", "--no-plots", "--ssv", "p.ssv",
+                                         "--output-file", "p.ssv"),
+          ["--output-file p.ssv", "this run's input (--ssv p.ssv)"], absent=[],
+          files={"p.ssv": _SSV.format("<ssv:Parameter name='Controller.Phi'><ssv:Real value='2'/></ssv:Parameter>")}),
+    _case("output-file-is-metrics-json", _run("--mode", "es", "--stop-time", "0.01", "--output-file",
+                                              "out/metrics.json"), ["--output-file out/metrics.json", "record"]),
+    _case("out-a-symlink-loop", _run(*SHORT[:-1], "loop"), ["--out loop", "symbolic link that leads nowhere"],
+          absent=[], links={"loop": "loop"}),
+    _case("out-a-dangling-symlink", _run(*SHORT[:-1], "dangling"), ["--out dangling", "leads nowhere"], absent=[],
+          links={"dangling": "nowhere"}),
     # ------------------------------------------------------------------ other commands
     _case("info-unknown-component", ["info", "Robot"], ["Robot", "components: Plant, Human, Controller"], absent=[]),
     _case("info-missing-fmu", ["info", "nothing.fmu"], ["nothing.fmu", "no such file"], absent=[]),
@@ -165,6 +193,16 @@ CASES = [
     _case("pack-below-a-file", ["ssp", "pack", "--out", "existing/x.ssp"], ["existing", "is a file"],
           absent=["existing/x.ssp"], files={"existing": "a file"}),
     _case("unknown-option", ["run", "--frobnicate", "1", "--out", "out"], ["unrecognized arguments: --frobnicate"]),
+]
+
+# runs that must succeed and keep every file of the user's in their folder (issue 24, item 2)
+KEEPS = [
+    _case("output-file-beside-the-users-files", ["run", "--mode", "es", "--stop-time", "0.01", "--no-plots",
+                                                 "--output-file", "out/my.csv"], ["es: out/my.csv"], status=0,
+          absent=[], files={"out/baseline.csv": "mine", "out/run.csv": "mine", "out/fig7_displacement.png": "mine",
+                            "out/es.partial.csv": "mine too"}),
+    _case("out-beside-the-users-files", _run(*SHORT), ["es: out/es.csv"], status=0, absent=[],
+          files={"out/thesis.tex": "years of work", "out/baseline.csv": "mine", "out/run.csv": "mine"}),
 ]
 
 

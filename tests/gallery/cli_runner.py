@@ -10,6 +10,7 @@ import json
 import os
 import resource
 import shutil
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -72,6 +73,20 @@ def _tree(root):
     return {p.relative_to(root).as_posix() for p in root.rglob("*")}
 
 
+def _contents(root):
+    """{relative path: what it is}: a regular file's bytes, a link's target, else its kind (never opens a FIFO)."""
+    out = {}
+    for p in root.rglob("*"):
+        st = p.lstat()
+        if stat.S_ISLNK(st.st_mode):
+            out[p.relative_to(root).as_posix()] = ("link", os.readlink(p))
+        elif stat.S_ISREG(st.st_mode):
+            out[p.relative_to(root).as_posix()] = ("file", p.read_bytes())
+        else:
+            out[p.relative_to(root).as_posix()] = ("kind", stat.S_IFMT(st.st_mode))
+    return out
+
+
 def _under(path, roots):
     return any(path == r or path.startswith(r + "/") for r in roots)
 
@@ -88,13 +103,19 @@ def run_case(case, tmp_path):
         if rel.endswith("/keep") and content == "":
             continue  # only the folder
         path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    for rel, target in case.get("links", {}).items():
+        (work / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.symlink(target, work / rel)
+    for rel in case.get("fifos", ()):
+        (work / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.mkfifo(work / rel)
     env = dict(os.environ, TMPDIR=str(tmp),
                PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH")) if p))
     with _condition(case.get("setup"), work) as preexec:
-        before = _tree(work)
+        before, kept = _tree(work), _contents(work)
         proc = subprocess.run([*COMANIP, *case["argv"]], cwd=work, env=env, capture_output=True, text=True,
                               timeout=300, preexec_fn=preexec, stdin=subprocess.DEVNULL)
-        after = _tree(work)
+        after, now = _tree(work), _contents(work)
         for rel in case["absent"]:
             assert not (work / rel).exists(), f"{rel} exists"
         results = [work / p for p in after if p.endswith((".csv", "metrics.json")) and p not in before]
@@ -104,11 +125,20 @@ def run_case(case, tmp_path):
     lines = [line for line in err.splitlines() if line.strip()]
     assert proc.returncode == case["status"], err
     assert "Traceback" not in err, err
-    assert len(lines) == 1, err
-    for word in case["words"]:
-        assert word in lines[0], (word, lines[0])
+    if case["status"] == 0:  # a run that must succeed beside the user's files: its own lines on stdout
+        assert not lines, err
+        for word in case["words"]:
+            assert word in proc.stdout, (word, proc.stdout)
+    else:
+        assert len(lines) == 1, err
+        for word in case["words"]:
+            assert word in lines[0], (word, lines[0])
+    # every file that was there before (the user's, all of them) is still there, unchanged
+    changed = sorted(rel for rel, what in kept.items() if now.get(rel) != what)
+    assert not changed, f"deleted or changed: {changed}"
     stray = sorted(p for p in after - before if not _under(p, OUTPUT_ROOTS))
     assert not stray, f"written outside the output folder: {stray}"
     assert not list(tmp.iterdir()), f"left in TMPDIR: {sorted(p.name for p in tmp.iterdir())}"
-    complete_csv = [p for p in results if p.suffix == ".csv" and not p.name.endswith(".partial.csv")]
-    assert not complete_csv and "complete" not in claims, (complete_csv, claims)
+    if case["status"] != 0:
+        complete_csv = [p for p in results if p.suffix == ".csv" and not p.name.endswith(".partial.csv")]
+        assert not complete_csv and "complete" not in claims, (complete_csv, claims)
