@@ -356,6 +356,54 @@ def test_string_parameters_pass_through_set_and_ssv(tmp_path):
     assert read_ssv(path) == {"Controller.host": "localhost", "Controller.timeout_s": 0.5}
 
 
+@pytest.mark.parametrize("text, value", [("10", 10), ("-3", -3), ("+7", 7), ("1.0", 1.0), (".5", 0.5),
+                                         ("1e3", 1000.0), ("-2.5E-4", -2.5e-4), ("true", True), ("False", False)])
+def test_values_are_read_as_fmi_ssp_and_python_users_write_them(text, value):
+    from comanip.orchestrator.scenario.values import parse_value
+    from comanip.orchestrator.system.ssv import parse_integer, parse_real
+
+    got = parse_value(text)
+    assert got == value and type(got) is type(value)
+    if isinstance(value, int) and not isinstance(value, bool):
+        assert parse_integer(text) == value
+    if not isinstance(value, bool):
+        assert parse_real(text) == float(value)  # an SSV Real may be spelled as an integer
+
+
+@pytest.mark.parametrize("text, why", [("1_0", "is not a number"), ("1_000.5", "is not a number"),
+                                       ("\uff11\uff10", "is not a number"), ("\u0661", "is not a number"),
+                                       (" 10 ", "spaces around it"), ("10\n", "spaces around it"),
+                                       ("0x10", "is not a number"), ("9" * 5000, "5000 characters: at most 100"),
+                                       ("", "is not a number"), ("1e", "is not a number")])
+def test_other_spellings_are_refused_by_name(text, why):
+    """issue 24, item 10: once in the SSV reader's grammar, for --set, --start-values and SSV files alike."""
+    from comanip.orchestrator.scenario.values import parse_value
+    from comanip.orchestrator.system.ssv import SpellingError, parse_integer, parse_real
+
+    for parse in (parse_value, parse_real):
+        with pytest.raises(SpellingError, match=why):
+            parse(text)
+    with pytest.raises(SpellingError):
+        parse_integer(text)
+    with pytest.raises(SpellingError):
+        parse_integer("1.0")  # an SSV Integer is xs:int
+
+
+def test_the_h_limit_is_the_fmus_and_the_table_limit_follows_from_memory():
+    from comanip.fmus.comanip_fmu_support import MAX_STEPS_PER_CALL
+    from comanip.orchestrator.errors import UserError
+    from comanip.orchestrator.scenario.plan import MAX_SAMPLES_PER_STEP, MAX_TABLE_BYTES, check_table, max_table_bytes
+
+    assert MAX_SAMPLES_PER_STEP == MAX_STEPS_PER_CALL
+    memory = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    assert max_table_bytes() == min(MAX_TABLE_BYTES, memory // 4)
+    fit = max_table_bytes() // (19 * 8)  # rows of 19 float64 that fit
+    check_table(fit - 1, 1, 19, "--stop-time X")  # n steps: n + 1 rows (the last one too)
+    with pytest.raises(UserError, match=r"--stop-time X: the result table would need .* rows x 19 columns"):
+        check_table(fit, 1, 19, "--stop-time X")
+    check_table(1000 * (fit - 2), 1000, 19, "--stop-time X")  # recording every 1000th step fits
+
+
 def test_real_time_run_is_paced(fmus, tmp_path):
     out = comanip("run", "--stop-time", "0.05", "--mode", "es", "--no-plots", "--real-time", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr

@@ -293,7 +293,7 @@ def test_the_bridge_refuses_bad_dcp_parameters_itself(fmus, name, value, words):
         Driven(fmus["ComanipBridge"], f"bridge_{name}", parameters=params)
     # the failed instance's messages, in the log sink its callbacks fed (tests/fmu_driver.Driven)
     texts = [m for (instance, log) in master._LOG_SINKS.values() if instance == f"bridge_{name}"
-             for (_, s, m) in log if s == 3]
+             for (_, s, m, *_) in log if s == 3]
     assert any(words in t for t in texts), texts
 
 

@@ -7,6 +7,7 @@ tests/test_sweep_dask.py.
 import csv
 import json
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -131,7 +132,24 @@ BAD_SPECS = [
     ("[fixed]\n\"Plant.m_final\" = 1.0\n[[axis]]\nname = \"Plant.m_final\"\nvalues = [1.0]\n", "[fixed] sets too"),
     ("[[axis]]\nname = \"Plant.m_final\"\nvalues = [1.0, 1.0]\n", "values repeat"),
     ("[[axis]]\nname = \"Plant.m_final\"\nvalues = [1.0\n", "not valid TOML"),
+    ("[[axis]]\nname = \"mode\"\nvalues = [\"es\", \"es\"]\n", "axis mode: values repeat"),  # issue 24, item 11
+    ("[[axis]]\nname = \"scheme\"\nvalues = [\"jacobi\", \"jacobi\"]\n", "axis scheme: values repeat"),
 ]
+
+
+def test_a_spec_file_that_is_not_utf_8_or_not_a_file_is_one_line(tmp_path):
+    from comanip.orchestrator.sweep.spec import load_spec
+
+    latin1 = tmp_path / "latin1.toml"
+    latin1.write_bytes(b'# caf\xe9\n[[axis]]\nname = "mode"\nvalues = ["es"]\n')  # issue 24, item 7
+    with pytest.raises(SpecError, match=r"latin1\.toml: not UTF-8 text .*byte 5 \(line 1\) is 0xe9"):
+        load_spec(latin1)
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(SpecError, match="fifo.toml: a FIFO, not a regular file"):
+        load_spec(fifo)  # not opened for reading: it would hang
+    with pytest.raises(SpecError, match="a device, not a regular file"):
+        load_spec("/dev/zero")
 
 
 @pytest.mark.parametrize("text, expected", BAD_SPECS)
@@ -156,6 +174,14 @@ def test_spec_names_are_checked_against_the_systems_fmus_before_any_worker_start
         ('[[axis]]\nname = "Controller.delay_steps"\nvalues = [0, 0.5]\n', "Controller.delay_steps is an Integer"),
         ('[fixed]\n"Robot.x" = 1\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0]\n', "components: Controller, "
                                                                                      "Human, Plant"),
+        # issue 24, item 11: no run-time inf, no rounded Integer, no 1e300 s of steps
+        ('[[axis]]\nname = "heavy"\nscale = ["Plant.m_final"]\nvalues = [1.0, 1e308]\n',
+         "axis point 1 (heavy = 1e+308 x the base 10.0 of Plant.m_final): Plant.m_final = inf: must be a finite"),
+        ('[[axis]]\nname = "sub"\nscale = ["Plant.substeps"]\nvalues = [1.0, 1.5]\n',
+         "axis point 1 (sub = 1.5 x the base 1 of Plant.substeps): Plant.substeps = 1.5: must be an integer"),
+        ('stop_time = 1e300\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0]\n', "stop_time 1e+300: 1e+304 steps"),
+        ('stop_time = 1e5\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0]\n', "stop_time = 100000: the result "
+                                                                                "table would need"),
     ]
     for i, (text, expected) in enumerate(cases):
         path = tmp_path / f"bad{i}.toml"
@@ -253,7 +279,7 @@ def test_flatten_spreads_per_axis_pairs_and_drops_non_finite_values():
 
 def test_a_journal_cut_short_by_a_crash_keeps_its_whole_rows(tmp_path):
     path = tmp_path / "t.partial.jsonl"
-    j = Journal(path, {"fingerprint": "f"})
+    j = Journal(path, {"fingerprint": "f", "axes": ["x"], "inputs": ["x"]})
     j.append({"point": 0, "status": "ok", "x": float("inf")})
     j.append({"point": 1, "status": "ok"})
     j.close()
@@ -261,6 +287,33 @@ def test_a_journal_cut_short_by_a_crash_keeps_its_whole_rows(tmp_path):
         f.write('{"point": 2, "sta')  # the line being written when the process died
     header, rows = read_journal(path)
     assert header["fingerprint"] == "f" and [r["point"] for r in rows] == [0, 1] and rows[0]["x"] is None
+
+
+HEADER = '{"comanip_sweep": 1, "fingerprint": "f", "axes": ["Plant.m_final"], "inputs": ["Plant.m_final"]}\n'
+DAMAGED_JOURNALS = [  # issue 24, item 8: each was a traceback from --resume and from sweep plot
+    ("not-utf-8", HEADER.encode() + b"\xff\xfe bad\n" + b'{"point": 0, "status": "ok"}\n', "line 2 is not JSON text"),
+    ("a-list", b"[1, 2, 3]\n", "line 1: not a comanip sweep journal"),
+    ("no-point", (HEADER + '{"status": "ok"}\n{"point": 1, "status": "ok"}\n').encode(), "line 2: not a row"),
+    ("a-number", (HEADER + '7\n{"point": 1, "status": "ok"}\n').encode(), "line 2: not a row"),
+    ("point-true", (HEADER + '{"point": true, "status": "ok"}\n{"point": 1, "status": "ok"}\n').encode(),
+     "line 2: not a row"),
+    ("header-without-axes", b'{"comanip_sweep": 1}\n{"point": 0, "status": "ok"}\n', "no list of axes"),
+]
+
+
+@pytest.mark.parametrize("data, expected", [c[1:] for c in DAMAGED_JOURNALS], ids=[c[0] for c in DAMAGED_JOURNALS])
+def test_a_damaged_journal_is_one_line_from_resume_and_from_plot(tmp_path, fmus, capsys, data, expected):
+    spec = tmp_path / "s.toml"
+    spec.write_text('stop_time = 0.01\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0, 10.0]\n')
+    journal = tmp_path / "t.partial.jsonl"
+    journal.write_bytes(data)
+    for argv in (["sweep", "plot", str(journal)], ["sweep", str(spec), "--out", str(tmp_path / "t.parquet"),
+                                                   "--resume"]):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "t.partial.jsonl" in err and expected in err and "Traceback" not in err, err
+    assert journal.read_bytes() == data and sorted(p.name for p in tmp_path.iterdir()) == ["s.toml",
+                                                                                          "t.partial.jsonl"]
 
 
 def test_the_table_is_parquet_with_the_spec_in_its_metadata_and_a_csv_common_tools_read(tmp_path):

@@ -260,7 +260,8 @@ class OutputFolder:
         self.previous = {}
 
     def write(self, name, data):
-        """Write ``data`` (str or bytes) as ``name`` atomically; a failure removes this run's files (WriteFailed)."""
+        """Write ``data`` (str, bytes, or an iterable of bytes pieces) as ``name`` atomically, recording its size and
+        SHA-256; a failure removes this run's files (WriteFailed)."""
         target = self.path / name
         if self.claimed is not None and name not in self.claimed:
             raise ValueError(f"{name}: not a name this run claimed")  # a programming error, never the user's
@@ -268,15 +269,26 @@ class OutputFolder:
             self.discard()
             raise WriteFailed(f"{target}: appeared during the run and is not this run's: not replaced (this run's "
                               "files were removed)")
-        raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+        if isinstance(data, str):
+            data = data.encode("utf-8")
+        pieces = [data] if isinstance(data, (bytes, bytearray, memoryview)) else data
+        digest, size = hashlib.sha256(), 0
+
+        def hashed():
+            nonlocal size
+            for piece in pieces:
+                digest.update(piece)
+                size += len(piece)
+                yield piece
+
         try:
-            write_atomic(target, raw)
+            write_atomic(target, hashed())
         except OSError as exc:
             self.discard()
             raise WriteFailed(f"{target}: cannot write: {_describe(exc)} (this run's files were removed)") from None
         if name not in self.written:
             self.written.append(name)
-        self.records[name] = file_record(name, raw)
+        self.records[name] = {"name": name, "size": size, "sha256": digest.hexdigest()}
         return target
 
     def file_records(self):

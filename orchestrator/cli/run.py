@@ -307,7 +307,7 @@ class Session:
                 return self.stopped_early(mode, exc)
             result.info["real_time"] = args.real_time
             with self.stops.shielded():
-                self.out.write(plan.csv_names[mode], result.csv_text())  # on disk before the FMUs are freed
+                self.out.write(plan.csv_names[mode], result.csv_chunks())  # on disk before the FMUs are freed
         finally:
             with self.stops.shielded():
                 sim.close()
@@ -352,7 +352,7 @@ class Session:
         if result is not None:
             result = result.without_repeated_last_row()
             with self.stops.shielded():
-                self.out.write(name, result.csv_text())
+                self.out.write(name, result.csv_chunks())
         self.metrics[mode] = {"status": "partial", "file": name if result is not None else None, "error": message,
                               "steps": int(info.get("steps", 0)),
                               "t_end_s": float(result.time[-1]) if result is not None and len(result) else None,

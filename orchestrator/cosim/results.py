@@ -43,15 +43,21 @@ class Result:
             return Result(self.names, self.data[:-1], self.info)
         return self
 
+    def csv_chunks(self, rows_per_chunk=4096):
+        """The CSV as UTF-8 bytes, in pieces of ``rows_per_chunk`` rows (a long run's text never all in memory):
+        a header line of quoted names, then one line of numbers (``repr``, exact) per row."""
+        yield (",".join(f'"{n}"' for n in self.names) + "\n").encode()
+        for i in range(0, len(self.data), rows_per_chunk):
+            block = self.data[i:i + rows_per_chunk]
+            yield "".join(",".join(repr(float(v)) for v in row) + "\n" for row in block).encode()
+
     def csv_text(self):
-        """The CSV text: a header line of quoted names, then one line of numbers (``repr``, exact) per row."""
-        head = ",".join(f'"{n}"' for n in self.names)
-        body = "\n".join(",".join(repr(float(v)) for v in row) for row in self.data)
-        return head + "\n" + body + ("\n" if len(self.data) else "")
+        """The whole CSV text (``csv_chunks`` joined)."""
+        return b"".join(self.csv_chunks()).decode()
 
     def to_csv(self, path):
         """Write the CSV atomically; returns the path written."""
-        write_atomic(path, self.csv_text())
+        write_atomic(path, self.csv_chunks())
         return path
 
     @classmethod

@@ -18,6 +18,7 @@ given.  Each value keeps where it came from, for messages and for metrics.json.
 """
 
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,17 +26,24 @@ from pathlib import Path
 from ..errors import UserError
 from .values import FMU_DEFAULT, Setting, check_value, parse_assignment, start_value
 
-__all__ = ["MODES", "MAX_STEPS", "STEP_RTOL", "TIME_RTOL", "RunRequest", "Plan", "parse_duration",
-           "check_request", "experiment", "output_every", "system_settings", "ssv_settings", "request_settings",
-           "resolve_settings", "choose_modes", "make_plan", "whole_steps", "SCHEMES"]
+__all__ = ["MODES", "MAX_STEPS", "MAX_SAMPLES_PER_STEP", "MAX_TABLE_BYTES", "STEP_RTOL", "TIME_RTOL", "RunRequest",
+           "Plan", "parse_duration", "check_request", "experiment", "output_every", "result_columns",
+           "max_table_bytes", "check_table", "system_settings", "ssv_settings", "request_settings",
+           "resolve_settings", "choose_modes", "check_connections", "make_plan", "whole_steps", "SCHEMES"]
 
 MODES = {"es": 1, "baseline": 0}  # mode name -> Controller.mode
 SCHEMES = ("gauss-seidel", "jacobi")
 MAX_STEPS = 10**9  # macro steps in one run (10^5 steps take ~2 s here)
+# The result table (float64, rows x columns) is held in memory during the run: at most a quarter of the
+# machine's memory and at most this (the paper scenario's 19 columns: 28 million rows, 2,800 s at every step).
+MAX_TABLE_BYTES = 4 * 2**30
 # A run within TIME_RTOL steps of a whole number of steps is that number (the master counts steps, not time).
 TIME_RTOL = 1e-6
 # The controller takes a macro step of n of its h within STEP_RTOL (comanip_fmu_support.StepClock's rule).
 STEP_RTOL = 1e-9
+# ... and at most this many of its steps per macro step (comanip_fmu_support.MAX_STEPS_PER_CALL): a sampler's
+# h lies in [step / MAX_SAMPLES_PER_STEP, step] and divides the step.
+MAX_SAMPLES_PER_STEP = 1_000_000
 
 
 @dataclass
@@ -186,14 +194,49 @@ def experiment(system, shown, stop_time=None, step=None, stop_option="--stop-tim
     if h > stop - start:
         raise UserError(f"{step_from} {h:g} s is longer than the run ({stop_from} {stop:g} s, from {start:g} s)")
     if (stop - start) / h > MAX_STEPS:
-        raise UserError(f"{stop_from} {stop:g} with {step_from} {h:g}: {(stop - start) / h:.3g} steps from "
-                        f"{start:g} s, more than {MAX_STEPS:.0e}")
+        given = [f"{o} {v:g}" for o, v in ((stop_option, stop_time), (step_option, step)) if v is not None]
+        culprit = " with ".join(given) if given else f"{shown}: stopTime {stop:g} with step size {h:g}"
+        raise UserError(f"{culprit}: {(stop - start) / h:.3g} steps of h = {h:g} s from {start:g} s to {stop:g} s, "
+                        f"more than {MAX_STEPS:.0e} (fewer steps: a shorter stop time or a longer step)")
     n = whole_steps(stop - start, h)
     if n is None:
         lower = start + math.floor((stop - start) / h) * h
         raise UserError(f"{stop_from} {stop:g}: the run must last a whole number of steps h = {h:g} s from "
                         f"{start:g} s (e.g. {lower:g} or {lower + h:g})")
     return start, stop, h, n
+
+
+def result_columns(fmus):
+    """The columns of a run's result table: time, and every Real, Integer and Boolean output of every FMU
+    (the master records them all; ``fmus``: {component: system.Fmu})."""
+    return 1 + sum(1 for f in fmus.values() for v in f.md.modelVariables
+                   if v.causality == "output" and v.type in ("Real", "Integer", "Boolean"))
+
+
+def max_table_bytes():
+    """How large a run's result table may be [bytes]: a quarter of this machine's memory, at most MAX_TABLE_BYTES."""
+    try:
+        memory = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        memory = 4 * MAX_TABLE_BYTES
+    return min(MAX_TABLE_BYTES, memory // 4)
+
+
+def _bytes(n):
+    return f"{n / 2**30:.3g} GiB" if n >= 2**30 else f"{n / 2**20:.3g} MiB"
+
+
+def check_table(n_steps, every, columns, stop_from, every_option="--output-every"):
+    """UserError if the result table of a run (float64, one row per recorded step and the last) would need more
+    memory than ``max_table_bytes()``; ``stop_from`` names the run's length as the user gave it, ``every_option``
+    the option that records every N-th step (None: there is none)."""
+    rows = (n_steps - 1) // every + 2
+    need, limit = rows * columns * 8, max_table_bytes()
+    if need > limit:
+        fewer = f"record fewer rows ({every_option} N, now {every}) or " if every_option else ""
+        raise UserError(f"{stop_from}: the result table would need {rows:.4g} rows x {columns} columns x 8 bytes = "
+                        f"{_bytes(need)}, more than {_bytes(limit)} (a quarter of this machine's memory, at most "
+                        f"{_bytes(MAX_TABLE_BYTES)}): {fewer}shorten the run")
 
 
 def output_every(every, interval, step, n_steps):
@@ -304,6 +347,13 @@ def _sampling_step(settings, fmus, step, step_given, shown, step_option="--step"
             settings[key] = Setting(step, source)
             continue
         h = s.value
+        if not h > 0:  # the FMU declares min 0 for a strict > 0 (FMI has no open bounds)
+            raise UserError(f"{s.source}: {key} = {h!r} s: must be > 0 s (the controller's sampling step; leave "
+                            f"{key} unset to have it follow {step_option})")
+        if step / h > MAX_SAMPLES_PER_STEP:
+            raise UserError(f"{s.source}: {key} = {h:g} s: at most {MAX_SAMPLES_PER_STEP:.0e} samples per macro "
+                            f"step of {step:g} s, so h >= {step / MAX_SAMPLES_PER_STEP:g} s (leave {key} unset to "
+                            f"have it follow {step_option})")
         n = round(step / h)
         if n < 1 or abs(step - n * h) > STEP_RTOL * n * h:
             step_from = f"{step_option} {step:g}" if step_given else f"the macro step {step:g} s of {shown}"
@@ -357,6 +407,22 @@ def choose_modes(mode, system, settings, fmus):
     return (["es", "baseline"] if mode in (None, "both") else [mode]), key, None
 
 
+def check_connections(system, fmus, shown):
+    """The connection rules (``system.rules``) against the FMUs' variables; UserError naming the system file and the
+    first connection that breaks one (the master would refuse it at set-up, naming no file)."""
+    from ..system.rules import arrow, connection_problems
+    from ..system.ssd import Connector
+
+    variables = {comp: f.variables for comp, f in fmus.items()}
+
+    def connector(component, name):
+        v = variables.get(component, {}).get(name)
+        return None if v is None else Connector(v.name, v.causality, v.type, v.unit)
+
+    for i, c, problem in connection_problems(system, connector):
+        raise UserError(f"{shown}: Connection[{i}] {arrow(c)}: {problem}")
+
+
 def make_plan(request, opened, on_build=None):
     """Check everything of ``request`` on the ``OpenSystem`` and return the Plan; UserError for what is wrong.
 
@@ -372,6 +438,9 @@ def make_plan(request, opened, on_build=None):
     base = system_settings(system, shown, show)  # a binding that names no component: before anything is built
     layer = request_settings(request, system)
     fmus = describe_fmus(system, show, on_build)
+    check_connections(system, fmus, shown)
+    stop_from = f"--stop-time {stop:g}" if request.stop_time is not None else f"{shown}: stopTime {stop:g}"
+    check_table(n_steps, every, result_columns(fmus), stop_from)
     settings, notes = resolve_settings(system, fmus, shown, [layer], step, request.step is not None, base)
     modes, mode_key, note = choose_modes(request.mode, system, settings, fmus)
     notes = ([note] if note else []) + notes

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import UserError
+from ..system.ssv import MAX_VALUE_CHARS, REAL_SPELLING, SpellingError, parse_integer, parse_real
 
 __all__ = ["Setting", "INT32", "FMU_DEFAULT", "parse_value", "parse_assignment", "start_value", "bounds",
            "check_value"]
@@ -30,15 +31,23 @@ class Setting:
 
 
 def parse_value(text):
-    """'true'/'false' -> bool, an integer -> int, else float (ValueError for the caller)."""
-    low = text.strip().lower()
-    if low in ("true", "false"):
-        return low == "true"
+    """'true'/'false' -> bool, an integer -> int, a number -> float; ``SpellingError`` (a ValueError) otherwise.
+
+    One grammar with the SSV reader (``system.ssv``: ASCII digits, sign, decimal point, exponent; no
+    digit separators, no spaces around it, at most ``MAX_VALUE_CHARS`` characters).
+    """
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
     try:
-        return int(text)
-    except ValueError:
+        return parse_integer(text)
+    except SpellingError:
         pass
-    return float(text)
+    try:
+        return parse_real(text)
+    except SpellingError:
+        if len(text) > MAX_VALUE_CHARS or text != text.strip():
+            raise
+        raise SpellingError(f"{text!r} is not a number or true/false (allowed: {REAL_SPELLING})") from None
 
 
 def parse_assignment(text, system, option="--set"):
@@ -46,27 +55,32 @@ def parse_assignment(text, system, option="--set"):
     key, eq, raw = text.partition("=")
     comp, dot, name = key.strip().partition(".")
     if not eq or not dot or not name or not raw.strip():
-        raise UserError(f"{option} {text}: expected Component.parameter=value")
+        raise UserError(f"{option} {_short(text)}: expected Component.parameter=value")
     if comp not in system.components:
-        raise UserError(f"{option} {text}: no component {comp!r} (components: {', '.join(system.components)})")
+        raise UserError(f"{option} {_short(text)}: no component {comp!r} (components: {', '.join(system.components)})")
     connectors = system.components[comp].connectors
     params = [c.name for c in connectors.values() if c.kind == "parameter"]
     if connectors and name not in params:
-        raise UserError(f"{option} {text}: component {comp} has no parameter {name!r} "
+        raise UserError(f"{option} {_short(text)}: component {comp} has no parameter {name!r} "
                         f"(parameters: {', '.join(params)})")
     con = connectors.get(name)
     if con is not None and con.type == "String":
         return f"{comp}.{name}", raw
     try:
         value = parse_value(raw)
-    except ValueError:
-        raise UserError(f"{option} {text}: {raw!r} is not a number or true/false") from None
+    except SpellingError as exc:
+        raise UserError(f"{option} {_short(text)}: {comp}.{name}: {exc}") from None
     if con is not None and con.type == "Integer" and not (isinstance(value, int) and not isinstance(value, bool)):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         else:
-            raise UserError(f"{option} {text}: {comp}.{name} is an Integer")
+            raise UserError(f"{option} {_short(text)}: {comp}.{name} is an Integer")
     return f"{comp}.{name}", value
+
+
+def _short(text, limit=80):
+    """``text`` for a message: at most ``limit`` characters (a 5000-digit value is not echoed whole)."""
+    return text if len(text) <= limit else f"{text[:limit - 20]}...({len(text)} characters)"
 
 
 def start_value(v):

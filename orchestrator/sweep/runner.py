@@ -84,7 +84,15 @@ def prepare(spec, options):
     (``scenario``), as for ``comanip run``: the system's values, the spec's SSV files, ``--ssv``,
     ``[fixed]``, then each point's axes; each checked against its FMU before any worker starts.
     """
-    from ..scenario.plan import experiment, resolve_settings, ssv_settings, system_settings
+    from ..scenario.plan import (
+        check_connections,
+        check_table,
+        experiment,
+        resolve_settings,
+        result_columns,
+        ssv_settings,
+        system_settings,
+    )
     from ..scenario.system import describe_fmus, open_system
     from ..scenario.values import Setting, check_value, start_value
     from .worker import system_payload
@@ -98,11 +106,14 @@ def prepare(spec, options):
             raise SpecError(f"{system_path}: --in-process runs comanip's own Plant, Human and Controller only "
                             f"(this system has {', '.join(system.components)})")
         fmus = describe_fmus(system, opened.show)
+        check_connections(system, fmus, shown)
         variables = _parameters(fmus)
         integers = {k for k, v in variables.items() if v.type == "Integer"}
         spec.check_against(variables, integers)
-        _, stop, step, _ = experiment(system, shown, spec.stop_time, spec.step, stop_option=f"{spec.path}: stop_time",
-                                      step_option=f"{spec.path}: step")
+        _, stop, step, n_steps = experiment(system, shown, spec.stop_time, spec.step,
+                                            stop_option=f"{spec.path}: stop_time", step_option=f"{spec.path}: step")
+        check_table(n_steps, 1, result_columns(fmus), f"{spec.path}: stop_time = {stop:g}" if spec.stop_time
+                    is not None else f"{shown}: stopTime {stop:g}", every_option=None)  # a point's table, on its worker
         layers = [ssv_settings(system, ssv, f"{spec.path}: ssv") for ssv in spec.ssv]
         layers += [ssv_settings(system, ssv) for ssv in options.ssv]
         layers.append({k: Setting(v, f"{spec.path}: [fixed]", True) for k, v in spec.fixed.items()})
@@ -116,11 +127,15 @@ def prepare(spec, options):
         input_columns = [a.name for a in spec.axes] + [t for t in derived if t not in {a.name for a in spec.axes}]
         tasks, inputs = [], []
         base = {k: s.value for k, s in settings.items()}
+        axis_of = {t: a for a in spec.axes for t in a.targets}
         for i, point in enumerate(spec.points()):
             run_settings, assigned = spec.assignments(point, scale_from)
             params = dict(base)
             for key, value in assigned.items():
-                setting = Setting(value, f"{spec.path}: axis point {i}", True)
+                a = axis_of[key]
+                how = f" ({a.name} = {point[a.name]!r}" + (f" x the base {scale_from[key]!r} of {key})"
+                                                           if key in a.scale else ")") if a.name != key else ""
+                setting = Setting(value, f"{spec.path}: axis point {i}{how}", True)
                 assigned[key] = params[key] = check_value(key, setting, fmus[key.partition(".")[0]], connected)
             if "Controller" in system.components and "Controller.mode" not in spec.fixed:
                 params["Controller.mode"] = MODES[run_settings["mode"]]

@@ -1,7 +1,7 @@
 """The sweep spec (TOML, ``docs/sweep.md``): what to run, the axes, and the points they span.
 
-Standard library only (and comanip's errors).  ``load_spec(path)`` reads and checks the file's shape
-(every error is a ``SpecError``: one line naming the file and the key);
+Standard library only (and comanip's errors and safe file reading).  ``load_spec(path)`` reads and checks
+the file's shape (every error is a ``SpecError``: one line naming the file and the key);
 ``Spec.points()`` lists the points, each a dict {axis name: value}, in a fixed
 order: the grid and list axes' Cartesian product (the first axis slowest),
 each combined with the ``n`` joint samples of the sampled axes (Latin hypercube
@@ -20,12 +20,13 @@ from pathlib import Path
 from ..errors import UserError
 
 __all__ = ["SpecError", "Axis", "Spec", "load_spec", "parse_spec", "SETTING_AXES", "MODES", "SCHEMES",
-           "MAX_POINTS"]
+           "MAX_POINTS", "MAX_SPEC_BYTES"]
 
 MODES = {"es": 1, "baseline": 0}  # mode name -> Controller.mode
 SCHEMES = ("gauss-seidel", "jacobi")
 SETTING_AXES = {"mode": tuple(MODES), "scheme": SCHEMES}  # axes over a run setting, not a parameter
 MAX_POINTS = 1_000_000
+MAX_SPEC_BYTES = 16 * 2**20
 TOP_KEYS = {"system", "ssv", "mode", "scheme", "stop_time", "step", "fixed", "axis", "sampling"}
 AXIS_KEYS = {"name", "values", "grid", "range", "scale", "set", "description"}
 GRID_KEYS = {"start", "stop", "num", "spacing"}
@@ -201,12 +202,28 @@ def _near(name, names):
 
 
 def load_spec(path):
-    """Read and check a spec file; SpecError (one line naming the file and the key) if it is malformed."""
+    """Read and check a spec file; SpecError (one line naming the file and the key) if it is malformed.
+
+    The file must be a regular file (a FIFO or a device is refused before a byte is read) of at most
+    ``MAX_SPEC_BYTES`` in UTF-8 (TOML's encoding).
+    """
+    from ..system.xmlsafe import NotRegularFile, read_regular
+
     path = Path(path)
     try:
-        text = path.read_text()
+        data = read_regular(path, MAX_SPEC_BYTES)
+    except NotRegularFile as exc:
+        raise SpecError(str(exc)) from None
     except OSError as exc:
         raise SpecError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError(f"{path}: larger than {MAX_SPEC_BYTES // 2**20} MiB: not a sweep spec")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise SpecError(f"{path}: not UTF-8 text (TOML is UTF-8): byte {exc.start} (line {line}) is "
+                        f"0x{data[exc.start]:02x}") from None
     return parse_spec(text, path)
 
 
@@ -315,6 +332,8 @@ def _axis(raw, where):
         values = raw["values"]
         if not isinstance(values, list) or not values or any(v not in SETTING_AXES[name] for v in values):
             raise SpecError(f"{where}: values = {values!r}: allowed {', '.join(SETTING_AXES[name])}")
+        if len(set(values)) != len(values):
+            raise SpecError(f"{where}: values repeat")
         axis.values = tuple(values)
         return axis
     if not _is_parameter_name(name) and not (axis.scale or axis.set):

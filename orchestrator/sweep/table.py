@@ -89,27 +89,75 @@ class Journal:
         self.f.close()
 
 
+def _point_row(obj):
+    """True for a row of a sweep: a JSON object with an integer ``point`` >= 0 and a string ``status``."""
+    return (isinstance(obj, dict) and isinstance(obj.get("point"), int) and not isinstance(obj["point"], bool)
+            and obj["point"] >= 0 and isinstance(obj.get("status"), str))
+
+
+def _meta_problem(meta):
+    """What is wrong with a journal's header or a table's metadata (None: nothing): the names of its axes (and
+    inputs), and of the right types what else the readers take from it (settings, points, spec_path)."""
+    axes = meta.get("axes")
+    if not (isinstance(axes, list) and axes and all(isinstance(v, str) for v in axes)):
+        return "no list of axes"
+    inputs = meta.get("inputs", [])
+    if not (isinstance(inputs, list) and all(isinstance(v, str) for v in inputs)):
+        return "inputs that are not a list of names"
+    for key, kind in (("settings", dict), ("points", int), ("spec_path", str)):
+        if key in meta and not isinstance(meta[key], kind):
+            return f"a {key} that is not a {kind.__name__}"
+    return None
+
+
+def _journal_lines(path):
+    """The lines of the journal file (bytes); TableError if it is not a regular file or cannot be read."""
+    import stat
+
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise TableError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise TableError(f"{path}: not a regular file")
+        return f.read().split(b"\n")
+
+
 def read_journal(path):
-    """(header, rows) of a journal; a last line cut short by a crash is ignored."""
+    """(header, rows) of a journal; a last line cut short by a crash is ignored.
+
+    TableError (naming the file and the line) for anything else that is not a journal: not UTF-8, not
+    JSON, a header that is not comanip's, a row that is not a JSON object with an integer ``point``
+    and a string ``status``.
+    """
     path = Path(path)
     header, rows = None, []
-    with open(path) as f:
-        lines = f.read().split("\n")
-    for i, line in enumerate(lines):
-        if not line.strip():
+    lines = _journal_lines(path)
+    last = max((i for i, line in enumerate(lines) if line.strip()), default=-1)
+    for i, raw in enumerate(lines):
+        if not raw.strip():
             continue
         try:
-            obj = json.loads(line)
-        except json.JSONDecodeError:
-            if i >= len(lines) - 2:  # the line being written when the process died
+            obj = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError):
+            if i == last:  # the line being written when the process died
                 continue
-            raise TableError(f"{path}: line {i + 1} is not JSON") from None
+            raise TableError(f"{path}: line {i + 1} is not JSON text (UTF-8): not a comanip sweep journal, or a "
+                             "damaged one (--overwrite starts again)") from None
         if header is None:
-            if obj.get("comanip_sweep") != JOURNAL_VERSION:
-                raise TableError(f"{path}: not a comanip sweep journal (version {JOURNAL_VERSION})")
+            if not isinstance(obj, dict) or obj.get("comanip_sweep") != JOURNAL_VERSION:
+                raise TableError(f"{path}: line {i + 1}: not a comanip sweep journal (version {JOURNAL_VERSION})")
+            problem = _meta_problem(obj)
+            if problem:
+                raise TableError(f"{path}: line {i + 1}: a journal header with {problem}: a damaged journal")
             header = obj
-        else:
+        elif _point_row(obj):
             rows.append(obj)
+        else:
+            raise TableError(f"{path}: line {i + 1}: not a row of a sweep (a JSON object with an integer point and "
+                             "a status): a damaged journal (--overwrite starts again)")
     if header is None:
         raise TableError(f"{path}: empty journal")
     return header, rows
@@ -180,7 +228,18 @@ def read_table(path):
     raw = (table.schema.metadata or {}).get(META_KEY)
     if raw is None:
         raise TableError(f"{path}: not a comanip sweep table (no {META_KEY.decode()} metadata)")
-    return json.loads(raw), table.to_pylist()
+    try:
+        meta = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        meta = None
+    if not isinstance(meta, dict) or _meta_problem(meta):
+        raise TableError(f"{path}: its {META_KEY.decode()} metadata is not a sweep's (a JSON object naming the axes "
+                         "and inputs): a damaged table")
+    rows = table.to_pylist()
+    bad = next((i for i, r in enumerate(rows) if not _point_row(r)), None)
+    if bad is not None:
+        raise TableError(f"{path}: row {bad} has no integer point and status: a damaged table")
+    return meta, rows
 
 
 def read_rows(path):

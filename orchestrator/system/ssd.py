@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..files import write_atomic
-from .ssv import SSC_NS, SSV_NS, SSVError, read_ssv, ssv_values
+from .ssv import SSC_NS, SSV_NS, SpellingError, SSVError, parse_real, read_ssv, ssv_values
 from .xmlsafe import UnsafeXML, parse_xml_file
 
 __all__ = [
@@ -114,9 +114,9 @@ def _where(path, *parts):
 def _float(text, where):
     """A finite number from an attribute's text; SSPError naming ``where`` otherwise."""
     try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise SSPError(f"{where}: {text!r} is not a number") from None
+        value = parse_real(text)  # the spelling of SSV values (ssv.py): no '1_0', no spaces, ASCII digits
+    except SpellingError as exc:
+        raise SSPError(f"{where}: {exc}") from None
     if not math.isfinite(value):
         raise SSPError(f"{where}: {text!r} is out of range: allowed a finite number")
     return value

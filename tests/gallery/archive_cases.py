@@ -250,6 +250,11 @@ def run_refusal(name, words, setup, item="", names="{file}"):
     return Case(name, [*RUN, "--ssp", "{file}"], words, setup, names=names, outputs=("out",), issue_item=item)
 
 
+def _duplicate_connections(b):
+    connection = '<ssd:Connection startElement="Plant" startConnector="x" endElement="Human" endConnector="x" />'
+    return b.archive(ssd=replace(connection, connection * 100_000))
+
+
 def _missing_human(b):
     return b.archive(drop=("resources/ComanipHuman.fmu",))
 
@@ -367,6 +372,8 @@ CASES = [
                 _boolean_for_real, "11"),
     run_refusal("run: start after stop", "stopTime: 1.0 is out of range", _start_after_stop, "12"),
     run_refusal("run: zip slip", "would land outside the extraction folder", _zip_slip),
+    run_refusal("run: 100,000 duplicate connections", "SystemStructure.ssd: Connection[1] Plant.x -> Human.x: input "
+                "Human.x is driven twice", _duplicate_connections, names="{file}!/"),  # issue 24, item 9
     run_refusal("run: a link entry", "is a symbolic link",
                 lambda b: b.archive(add=link_entry("resources/passwd.ssv", "/etc/passwd"))),
     run_refusal("run: a FIFO as .ssp", "a FIFO, not a regular file", lambda b: b.fifo("pipe.ssp"), "5"),
