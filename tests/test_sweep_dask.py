@@ -198,12 +198,12 @@ def test_the_same_sweep_runs_unchanged_on_an_existing_cluster_and_recycles_its_w
     assert len(set(pids)) >= 3 and max(r["worker_points"] for r in remote.values()) <= 2
 
 
-def _spawn_sweep(spec, table, *extra, faults=None):
-    env = dict(ENV)
+def _spawn_sweep(spec, table, *extra, faults=None, in_process=True, env=None):
+    env = dict(env or ENV)
     if faults:
         env[FAULTS_ENV] = json.dumps(faults)
     return subprocess.Popen([sys.executable, "-m", "comanip", "sweep", str(spec), "--out", str(table),
-                             "--in-process", "--no-progress", *extra],
+                             *(["--in-process"] if in_process else []), "--no-progress", *extra],
                             env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -264,6 +264,39 @@ def test_sigterm_stops_the_sweep_its_cluster_and_keeps_the_journal(tmp_path, spa
     assert "Traceback" not in err
     assert _journal_rows(journal) == 2 and not table.exists()
     _wait_for(lambda: _group_gone(proc.pid), 60, "the local cluster's processes to end")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_sweep_leaves_no_temporary(fmus, tmp_path, spawned, signum):
+    """issue 24, item 12: the workers' extracted FMUs and system folders, and Dask's scratch space, all go."""
+    spec = tmp_path / "fmus.toml"
+    spec.write_text('stop_time = 0.05\n[[axis]]\nname = "Plant.m_final"\nvalues = [10.0, 20.0, 30.0, 40.0]\n')
+    private_tmp = tmp_path / "tmp"
+    private_tmp.mkdir()
+    journal = tmp_path / "fmus.partial.jsonl"
+    proc = _spawn_sweep(spec, tmp_path / "fmus.parquet", "--workers", "1", in_process=False,
+                        faults={"hold": [2, str(tmp_path / "never")]}, env=dict(ENV, TMPDIR=str(private_tmp)))
+    spawned.append(proc)
+    _wait_for(lambda: _journal_rows(journal) >= 2, 180, "2 points in the journal")
+    assert list(private_tmp.rglob("comanip_fmu_*")) and list(private_tmp.rglob("dask-scratch-space"))  # in use
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 128 + signum and "Traceback" not in err, err
+    _wait_for(lambda: _group_gone(proc.pid), 60, "the local cluster's processes to end")
+    assert not list(private_tmp.iterdir()), sorted(p.name for p in private_tmp.rglob("*"))
+
+
+@pytest.mark.slow
+def test_a_complete_sweep_leaves_no_temporary(fmus, tmp_path):
+    spec = tmp_path / "fmus.toml"
+    spec.write_text('stop_time = 0.01\n[[axis]]\nname = "Plant.m_final"\nvalues = [10.0, 20.0]\n')
+    private_tmp = tmp_path / "tmp"
+    private_tmp.mkdir()
+    status, out, err = _sweep(spec, "--out", tmp_path / "fmus.parquet", "--workers", "1", "--no-progress",
+                              env=dict(ENV, TMPDIR=str(private_tmp)))
+    assert status == 0, err
+    assert not list(private_tmp.iterdir()), sorted(p.name for p in private_tmp.rglob("*"))  # no dask-scratch-space
 
 
 @pytest.mark.slow

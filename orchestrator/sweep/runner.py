@@ -20,8 +20,10 @@ before the next is handled (``table``), so nothing finished is lost.
 import collections
 import logging
 import os
+import shutil
 import signal
 import sys
+import tempfile
 import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor
@@ -248,7 +250,9 @@ def _on_sigterm(signum, frame):
     raise Interrupted(signum)  # like Ctrl-C; the command exits 128 + 15
 
 
-def _client(options, stream):
+def _client(options, stream, scratch=None):
+    """(client, cluster): of --scheduler (cluster None), or of a LocalCluster whose workers keep every file they
+    make in ``scratch`` (Dask's scratch space, and TMPDIR: the FMUs they extract, the system's folder)."""
     from distributed import Client, LocalCluster
 
     if options.scheduler:
@@ -259,10 +263,19 @@ def _client(options, stream):
         return client, None
     n = options.workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
     level = os.environ.get(LOG_ENV, "CRITICAL").upper()
-    with warnings.catch_warnings():  # the scheduler's HTTP endpoint (loopback) moves off a busy 8787 by itself
-        warnings.filterwarnings("ignore", message="Port .* is already in use")
+    import dask
+
+    where, config = {}, {}
+    if scratch is not None:
+        tmp = os.path.join(scratch, "tmp")
+        os.makedirs(tmp, exist_ok=True)
+        where = {"local_directory": scratch, "env": {"TMPDIR": tmp}}  # the nannies and workers
+        config = {"temporary-directory": scratch}  # the scheduler's own dask-scratch-space
+    with warnings.catch_warnings(), dask.config.set(config):
+        warnings.filterwarnings("ignore", message="Port .* is already in use")  # the HTTP endpoint moves off 8787
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL))
+                               dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL),
+                               **where)
     return Client(cluster), cluster
 
 
@@ -291,8 +304,11 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
     plugin_name = None
     start = time.perf_counter()
     stats = {"restarts": 0, "retries": 0, "pids": set()}
+    # a local cluster's workers write only into this folder, removed when the cluster is closed (also at Ctrl-C,
+    # SIGTERM: a worker killed by its nanny runs no clean-up of its own)
+    scratch = None if options.scheduler else tempfile.mkdtemp(prefix="comanip_sweep_cluster_")
     try:
-        client, cluster = _client(options, stream)
+        client, cluster = _client(options, stream, scratch)
         try:
             client.wait_for_workers(1, timeout=WORKER_WAIT_S)
         except TimeoutError:
@@ -425,6 +441,8 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
                 cluster.close(timeout=30)
             except Exception:
                 pass
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     return {"workers": len(stats["pids"]), "restarts": stats["restarts"], "retries": stats["retries"],
