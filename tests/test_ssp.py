@@ -527,3 +527,27 @@ def test_an_archive_message_names_the_archive_not_the_temporary_folder(archive, 
         pass
     assert str(info.value).startswith(f"{bad}!/SystemStructure.ssd: DefaultExperiment@startTime")
     assert TEMP_PREFIX not in str(info.value)
+
+
+def _validate_cli(path):
+    return subprocess.run([sys.executable, "-m", "comanip", "ssp", "validate", str(path)], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_validate_shows_a_bidirectional_override_escaped(archive, tmp_path):
+    """issue 24, item 13: U+202E (right-to-left override) printed raw turns the rest of the line around."""
+    ssd = _ssd_of(archive).replace('name="Human"', 'name="Hu\u202eman"', 1).replace(
+        '<ssd:Connector name="x" kind="input">', '<ssd:Connector name="x\u202e" kind="input">', 1)
+    out = _validate_cli(_archive_with(tmp_path, {"SystemStructure.ssd": ssd}, base=archive))
+    assert out.returncode == 1 and out.stderr == "", out.stderr
+    assert "\u202e" not in out.stdout and "Hu\\u202eman" in out.stdout, out.stdout
+
+
+def test_names_that_differ_only_by_normalisation_are_said_to(archive, tmp_path):
+    nfc, nfd = "Caf\u00e9", "Cafe\u0301"  # they look the same
+    ssd = (_ssd_of(archive).replace('name="Human"', f'name="{nfc}"', 1).replace('Element="Human"', f'Element="{nfd}"')
+           .replace('order="Human', f'order="{nfc}'))
+    problems = validate(_archive_with(tmp_path, {"SystemStructure.ssd": ssd}, base=archive))
+    assert problems and all("only by Unicode normalisation: NFC and NFD" in p for p in problems
+                            if "no component 'Caf" in p), problems
+    assert any("the component 'Caf\\xe9' differs from 'Cafe\\u0301'" in p for p in problems), problems

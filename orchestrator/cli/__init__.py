@@ -85,7 +85,9 @@ def _main(argv):
     try:
         return args.func(args) or 0
     except (UserError, ParameterError) as exc:
-        print(f"comanip {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        from ..system.names import escaped
+
+        print(f"comanip {args.command}: error: {escaped(' '.join(str(exc).split()))}", file=sys.stderr)
         return 2
     except Interrupted as exc:
         name = "SIGTERM" if exc.signum == 15 else "SIGINT"

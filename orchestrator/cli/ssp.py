@@ -88,6 +88,7 @@ def run_pack(args):
 
 def run_validate(args):
     from ..system.archive import validate
+    from ..system.names import escaped
     from ..system.ssd import SSPError
 
     try:
@@ -95,8 +96,8 @@ def run_validate(args):
     except SSPError as exc:  # nothing to validate: missing, a FIFO, a device, a folder
         raise UserError(str(exc)) from None
     for p in problems:
-        print(p)
-    print(f"{args.file}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
+        print(escaped(p))  # a name with a bidirectional override or a control shows as \uXXXX, as in the file
+    print(escaped(f"{args.file}: {'valid' if not problems else f'{len(problems)} problem(s)'}"))
     return 0 if not problems else 1
 
 

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import UserError
+from ..system.names import normalisation_note, quoted
 from ..system.ssv import MAX_VALUE_CHARS, REAL_SPELLING, SpellingError, parse_integer, parse_real
 
 __all__ = ["Setting", "INT32", "FMU_DEFAULT", "parse_value", "parse_assignment", "start_value", "bounds",
@@ -57,12 +58,14 @@ def parse_assignment(text, system, option="--set"):
     if not eq or not dot or not name or not raw.strip():
         raise UserError(f"{option} {_short(text)}: expected Component.parameter=value")
     if comp not in system.components:
-        raise UserError(f"{option} {_short(text)}: no component {comp!r} (components: {', '.join(system.components)})")
+        note = normalisation_note(comp, system.components, "component")
+        raise UserError(f"{option} {_short(text)}: no component {quoted(comp)} (components: "
+                        f"{', '.join(system.components)}){note}")
     connectors = system.components[comp].connectors
     params = [c.name for c in connectors.values() if c.kind == "parameter"]
     if connectors and name not in params:
-        raise UserError(f"{option} {_short(text)}: component {comp} has no parameter {name!r} "
-                        f"(parameters: {', '.join(params)})")
+        raise UserError(f"{option} {_short(text)}: component {comp} has no parameter {quoted(name)} "
+                        f"(parameters: {', '.join(params)}){normalisation_note(name, params, 'parameter')}")
     con = connectors.get(name)
     if con is not None and con.type == "String":
         return f"{comp}.{name}", raw
@@ -135,8 +138,8 @@ def check_value(key, setting, fmu, connected=()):
     where = setting.source
     if v is None:
         params = [x.name for x in fmu.md.modelVariables if x.causality == "parameter"]
-        raise UserError(f"{where}: component {comp} ({fmu.shown}) has no parameter {name!r} "
-                        f"(parameters: {', '.join(params)})")
+        raise UserError(f"{where}: component {comp} ({fmu.shown}) has no parameter {quoted(name)} "
+                        f"(parameters: {', '.join(params)}){normalisation_note(name, params, 'parameter')}")
     if v.causality not in ("parameter", "input") or v.variability == "constant" or (comp, name) in connected:
         what = "a connected input" if (comp, name) in connected else f"a {v.variability} {v.causality}"
         raise UserError(f"{where}: {key} is {what} of {fmu.shown}, not a parameter")

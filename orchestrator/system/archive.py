@@ -24,6 +24,7 @@ from pathlib import Path, PurePosixPath
 
 from .. import SSP_DIR
 from ..files import write_atomic
+from .names import escaped, normalisation_note, quoted
 from .parameters import check_types
 from .rules import arrow, connection_problems
 from .ssd import Connector, SSPError, read_ssd, ssd_text
@@ -377,7 +378,7 @@ def _semantic_problems(system, ssd_path):
     problems = []
     fmu_vars = {}
     for comp in system.components.values():
-        where = f"{ssd_path}: Component {comp.name!r}"
+        where = f"{ssd_path}: Component {quoted(comp.name)}"
         path = find_fmu(system.base_dir, comp.source, build=False)  # validating builds nothing
         if path is None:
             problems.append(f"{where}: FMU {comp.source!r} not found")
@@ -391,7 +392,8 @@ def _semantic_problems(system, ssd_path):
         for con in comp.connectors.values():
             v = variables.get(con.name)
             if v is None:
-                problems.append(f"{where}: connector {con.name!r} is not a variable of {comp.source!r}")
+                note = normalisation_note(con.name, variables, "variable")
+                problems.append(f"{where}: connector {quoted(con.name)} is not a variable of {comp.source!r}{note}")
                 continue
             if v.causality != con.kind and not (con.kind == "parameter" and v.causality == "input"):
                 problems.append(f"{where}: connector {con.name!r} is {con.kind} but the FMU says {v.causality}")
@@ -412,7 +414,8 @@ def _semantic_problems(system, ssd_path):
     for name, variables in fmu_vars.items():
         for v in variables.values():
             if v.causality == "input" and (name, v.name) not in driven and v.start is None:
-                problems.append(f"{ssd_path}: input {name}.{v.name} is neither connected nor has a start value")
+                problems.append(f"{ssd_path}: input {escaped(name)}.{escaped(v.name)} is neither connected nor has a "
+                                "start value")
     fmu_types = {f"{name}.{v.name}": v.type for name, variables in fmu_vars.items() for v in variables.values()}
     try:  # the SSD's declared connectors were checked when it was read; here those it leaves to the FMU
         check_types(system, system.parameters, f"{ssd_path}: parameter binding", fmu_types)
@@ -421,11 +424,15 @@ def _semantic_problems(system, ssd_path):
     for key in system.parameters:
         comp, _, con = key.partition(".")
         if comp not in system.components:
-            problems.append(f"{ssd_path}: parameter binding {key!r} names no component")
+            note = normalisation_note(comp, system.components, "component")
+            problems.append(f"{ssd_path}: parameter binding {quoted(key)} names no component{note}")
         elif comp in fmu_vars and con not in fmu_vars[comp]:
-            problems.append(f"{ssd_path}: parameter binding {key!r}: {comp} has no variable {con!r}")
+            note = normalisation_note(con, fmu_vars[comp], "variable")
+            problems.append(f"{ssd_path}: parameter binding {quoted(key)}: {escaped(comp)} has no variable "
+                            f"{quoted(con)}{note}")
         elif comp in fmu_vars and fmu_vars[comp][con].causality not in ("parameter", "input"):
-            problems.append(f"{ssd_path}: parameter binding {key!r}: {con} is a {fmu_vars[comp][con].causality}")
+            problems.append(f"{ssd_path}: parameter binding {quoted(key)}: {escaped(con)} is a "
+                            f"{fmu_vars[comp][con].causality}")
     return problems
 
 

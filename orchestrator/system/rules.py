@@ -8,6 +8,8 @@ broken rule: the archive's validation reports them all, the master refuses a
 system with the first.
 """
 
+from .names import escaped, normalisation_note, quoted
+
 __all__ = ["CONNECTABLE_TYPES", "arrow", "connection_problems"]
 
 CONNECTABLE_TYPES = ("Real", "Integer", "Boolean")
@@ -16,7 +18,7 @@ CONNECTABLE_TYPES = ("Real", "Integer", "Boolean")
 def arrow(connection):
     """``Start.connector -> End.connector``, for messages (a name that is not printable as its repr: one line)."""
     c = connection
-    a, b, x, y = (n if isinstance(n, str) and n.isprintable() else repr(n)
+    a, b, x, y = (n if isinstance(n, str) and n.isprintable() else quoted(n) if isinstance(n, str) else repr(n)
                   for n in (c.start_element, c.start_connector, c.end_element, c.end_connector))
     return f"{a}.{b} -> {x}.{y}"
 
@@ -35,11 +37,12 @@ def connection_problems(system, connector):
                                     (c.end_element, c.end_connector, "end")):
             con = None
             if element not in system.components:
-                yield i, c, f"no component {element!r} ({role}Element)"
+                note = normalisation_note(element, system.components, "component")
+                yield i, c, f"no component {quoted(element)} ({role}Element){note}"
             else:
                 con = connector(element, name)
                 if con is None:
-                    yield i, c, f"component {element!r} has no connector {name!r}"
+                    yield i, c, f"component {quoted(element)} has no connector {quoted(name)}"
             ends.append(con)
         start, end = ends
         if start is None or end is None:
@@ -49,7 +52,7 @@ def connection_problems(system, connector):
             yield i, c, problem
         key = (c.end_element, c.end_connector)
         if key in driven:
-            yield i, c, f"input {c.end_element}.{c.end_connector} is driven twice"
+            yield i, c, f"input {escaped(c.end_element)}.{escaped(c.end_connector)} is driven twice"
         driven.add(key)
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..files import write_atomic
+from .names import escaped, normalisation_note
 from .ssv import SSC_NS, SSV_NS, SpellingError, SSVError, parse_real, read_ssv, ssv_values
 from .xmlsafe import UnsafeXML, parse_xml_file
 
@@ -348,8 +349,9 @@ def _read_master_annotation(sys_el, system, path):
             system.order = master.get("order").split()
             unknown = [n for n in system.order if n not in system.components]
             if unknown or sorted(system.order) != sorted(system.components):
+                note = "".join(normalisation_note(n, system.components, "component") for n in unknown[:1])
                 raise SSPError(f"{where}: order {system.order} must name every component once "
-                               f"({', '.join(system.components)})")
+                               f"({', '.join(map(escaped, system.components))}){note}")
         if master.get("scheme"):
             if master.get("scheme") not in ("gauss-seidel", "jacobi"):
                 raise SSPError(f"{where}: scheme {master.get('scheme')!r} (gauss-seidel or jacobi)")
