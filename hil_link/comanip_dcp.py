@@ -136,10 +136,12 @@ class DcpLink:
         The bridge's input and output names (the Controller's interface), in order.
     op_mode : OpMode
         NRT (lockstep) or SRT.
+    local_port : int
+        The master's own UDP port (0: a free one; DCPLib's example master uses a fixed one).
     """
 
     def __init__(self, host, port, timeout_s, mode, delay_steps, description, inputs, outputs, op_mode=OpMode.NRT,
-                 spin_s=None):
+                 spin_s=None, local_port=0):
         check_link_parameters(host, port, timeout_s, mode)
         self.target = f"{host}:{port}"
         self.timeout_s = float(timeout_s)
@@ -179,7 +181,7 @@ class DcpLink:
         self.h = num / den  # the slave's step: the host must use it
         kwargs = {} if spin_s is None else {"spin_s": spin_s}
         try:
-            self.master = Master(d, slave=(host, port), timeout_s=self.timeout_s, **kwargs)
+            self.master = Master(d, slave=(host, port), timeout_s=self.timeout_s, port=local_port, **kwargs)
         except DcpError as exc:
             raise LinkError(str(exc)) from None
         self.counters = self.master.counters

@@ -283,8 +283,10 @@ def test_udp_slave_answers_from_its_control_port_and_sends_data_from_it():
 
 def test_takeover_ends_a_vanished_masters_session_only_when_asked_for_and_only_for_a_valid_register():
     uid = P.uuid_bytes(dummy_description().uuid)
+    clock = Clock()
     for takeover in (False, True):
-        core = SlaveCore(dummy_description(port=5000), dummy_step, takeover=takeover)
+        core = SlaveCore(dummy_description(port=5000), dummy_step, takeover=takeover, master_timeout_s=2.0,
+                         mono=lambda: clock.mono)
         first = Driver(core)
         first.send(P.STC_register, State.ALIVE, uid, OpMode.NRT, 1, 0)
         assert core.state is State.CONFIGURATION and core.master == MASTER
@@ -292,23 +294,74 @@ def test_takeover_ends_a_vanished_masters_session_only_when_asked_for_and_only_f
         # another UUID or a state id other than ALIVE never takes over
         out = newcomer.send(P.STC_register, State.ALIVE, bytes(16), OpMode.NRT, 1, 0, source=OTHER)
         assert core.master == MASTER and core.counters["takeovers"] == 0 and types(out) == [("RSP_nack", None)]
+        # a live master (heard from within master_timeout_s) keeps its session, takeover or not (issue 24, item 15)
+        clock.advance(1.9)
         out = newcomer.send(P.STC_register, State.ALIVE, uid, OpMode.NRT, 1, 0, source=OTHER)
-        if not takeover:  # DCP: a slave in a session refuses STC_register
+        assert decoded(out)[0][0].error_code == Error.PROTOCOL_ERROR_PDU_NOT_ALLOWED_IN_THIS_STATE
+        assert core.master == MASTER and core.counters["takeovers"] == 0
+        assert core.counters["takeovers_refused"] == (1 if takeover else 0)
+        if not takeover:  # DCP: a slave in a session refuses STC_register, consuming its sequence id
+            clock.advance(2.1)
+            out = newcomer.send(P.STC_register, State.ALIVE, uid, OpMode.NRT, 1, 0, source=OTHER)
             assert decoded(out)[0][0].error_code == Error.PROTOCOL_ERROR_PDU_NOT_ALLOWED_IN_THIS_STATE
             assert core.master == MASTER
             continue
-        assert core.counters["takeovers"] == 1 and core.abandoned == f"STC_register from {OTHER[0]}:{OTHER[1]}"
+        assert types(first.send(P.INF_state)) == [("RSP_state_ack", State.CONFIGURATION)]  # undisturbed, heard now
+        clock.advance(2.1)  # silent for longer than master_timeout_s: vanished
+        out = newcomer.send(P.STC_register, State.ALIVE, uid, OpMode.NRT, 1, 0, source=OTHER)
+        assert core.counters["takeovers"] == 1 and core.abandoned.startswith(f"STC_register from {OTHER[0]}:"
+                                                                             f"{OTHER[1]}, the master silent for 2.1")
         assert core.state is State.CONFIGURATION and core.master == OTHER
-        assert decoded(out) == [(P.RSP_ack(1, 1), OTHER), (P.NTF_state_changed(1, State.CONFIGURATION), OTHER)]
+        assert decoded(out) == [(P.RSP_ack(2, 1), OTHER), (P.NTF_state_changed(1, State.CONFIGURATION), OTHER)]
         # the new master's session goes on; the old master's requests are out of sequence now
         assert types(newcomer.send(P.INF_state)) == [("RSP_state_ack", State.CONFIGURATION)]
         assert types(first.send(P.INF_state)) == [("RSP_nack", None)]
         # a running session is taken over too, its soft-real-time clock stopped and its sockets given up
-        core, d = configured_dummy(op_mode=OpMode.SRT)
-        core.takeover = True
+        srt_clock = Clock()
+        core, d = configured_dummy(op_mode=OpMode.SRT, clock=srt_clock)
+        core.takeover, core.master_timeout_s = True, 2.0
         d.state_cmd(P.STC_run, 0)
         assert core.next_tick is not None and core.listen
         generation = core.listen_generation
+        srt_clock.advance(3.0)
         Driver(core, seq=7).send(P.STC_register, State.ALIVE, uid, OpMode.NRT, 1, 0, source=OTHER)
         assert core.next_tick is None and core.listen == set() and core.listen_generation > generation
         assert core.state is State.CONFIGURATION and core.op_mode is OpMode.NRT and core.counters["takeovers"] == 1
+
+
+def test_a_master_that_starts_again_on_its_port_registers_at_once():
+    """DCPLib's example master uses a fixed port: started again, its STC_register comes from the same address."""
+    uid = P.uuid_bytes(dummy_description().uuid)
+    core, d = configured_dummy()
+    core.takeover = True
+    out = Driver(core, seq=0).send(P.STC_register, State.ALIVE, uid, OpMode.NRT, 1, 0)  # source: MASTER again
+    assert core.counters["reregisters"] == 1 and core.state is State.CONFIGURATION and core.master == MASTER
+    assert decoded(out) == [(P.RSP_ack(0, 1), MASTER), (P.NTF_state_changed(1, State.CONFIGURATION), MASTER)]
+
+
+def test_a_silent_master_is_taken_as_vanished_after_its_timeout():
+    clock = Clock()
+    core, d = configured_dummy(op_mode=OpMode.SRT, clock=clock)
+    with pytest.raises(ValueError, match="master_timeout_s"):
+        SlaveCore(dummy_description(port=5000), dummy_step, master_timeout_s=0.0)
+    assert core.check_master() is None  # no timeout set: DCP waits for its master for ever
+    clock.advance(1000.0)
+    assert core.check_master() is None and core.state is State.CONFIGURED
+    core.master_timeout_s = 1.5
+    d.state_cmd(P.STC_run, 0)
+    for seq in range(3):  # data from the master (the inputs it configured, from any socket) keeps its session on
+        clock.advance(1.0)
+        core.handle(P.encode(P.DAT_input_output(seq, 1, struct.pack("<di", 1.0, 2))), ("127.0.0.1", 40999))
+        assert core.counters["data_in"] == seq + 1
+        assert core.check_master() is None and core.state is not State.ALIVE
+    clock.advance(1.4)
+    assert core.check_master() is None
+    clock.advance(0.2)  # 1.6 s without a word
+    reason = core.check_master()
+    assert reason == f"the master {MASTER[0]}:{MASTER[1]} sent nothing for 1.6 s (more than master_timeout_s = 1.5 s)"
+    assert core.state is State.ALIVE and core.master is None and core.next_tick is None and core.listen == set()
+    assert core.counters["masters_vanished"] == 1 and core.abandoned == reason
+    # any master may register now, from any port
+    uid = P.uuid_bytes(core.description.uuid)
+    out = Driver(core, seq=40).send(P.STC_register, State.ALIVE, uid, OpMode.NRT, 1, 0, source=OTHER)
+    assert types(out) == [("RSP_ack", None), ("NTF_state_changed", State.CONFIGURATION)] and core.master == OTHER

@@ -27,6 +27,7 @@ from comanip.hil_link.dcp.constants import DataType, OpMode
 from comanip.orchestrator import SSP_DIR
 from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions
 from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.hil.process import DcpMasterProcess, free_udp_port
 from comanip.orchestrator.system.ssd import read_ssd
 
 from tests.target_process import HIL_REFERENCE_STOP, TargetProcess, comanip_run, kill_target_mid_run
@@ -163,22 +164,85 @@ def test_a_controller_fault_ends_the_step_and_the_target_names_it(target):
         link.close()
 
 
-def test_a_new_master_takes_over_from_one_that_vanished(target):
-    first = _link(target)
-    first.start(0.0)
-    for k in range(10):
-        first.step(k, k * H, H, *_samples(k))
-    first.close()  # gone without STC_stop/STC_deregister (a host that crashed)
-    second = _link(target, mode=0)
+MASTER_TIMEOUT_S = 1.0
+
+def test_a_killed_master_is_noticed_and_a_new_one_from_the_same_port_is_served():
+    """issue 24, item 14: SIGKILL the master mid-run; the target ends its session within --master-timeout and
+    takes a new master from the same fixed port (before: refused with INVALID_SEQUENCE_ID until restarted)."""
+    target = TargetProcess("--dcp", "--master-timeout", str(MASTER_TIMEOUT_S))
+    masters = []
     try:
-        second.start(0.0)
-        assert second.step(0, 0.0, H, *_samples(0))[2:] == (0.0, 0.0, 0.0, 0.0, 0.0)  # mode 0: no estimate
-        assert second.stop() is True
+        assert target.wait_for(r"a master that sends nothing for 1 s is gone")
+        port = free_udp_port()
+        masters.append(DcpMasterProcess(target, port))
+        assert masters[0].wait_stepping()
+        mark = target.mark()
+        killed = masters[0].kill()
+        line = target.wait_for(r"ended: master vanished \(the master 127\.0\.0\.1:\d+ sent nothing for [\d.]+ s "
+                               r"\(more than master_timeout_s = 1 s\)\); back to ALIVE after \d+ steps",
+                               10, since=mark)
+        detected = time.monotonic() - killed
+        print(f"kill -> the target noticed: {detected:.3f} s (--master-timeout {MASTER_TIMEOUT_S:g} s); {line.string}")
+        assert MASTER_TIMEOUT_S <= detected < MASTER_TIMEOUT_S + 2.0
+        masters.append(DcpMasterProcess(target, port, 200))  # the same port
+        status, out, err = masters[1].finish()
+        assert status == 0 and out.split() == ["stepping", "stopped"], err
     finally:
-        second.close()
-    assert target.wait_for(r"taken over by another master after 10 steps")
+        for m in masters:
+            m.kill()
+        target.stop()
+    assert target.counters()["masters_vanished"] == 1 and target.counters()["steps"] >= 300
+
+
+def test_a_master_started_again_on_its_port_is_served_at_once():
+    target = TargetProcess("--dcp")  # the default timeout (10 s): the new master does not wait for it
+    masters = []
+    try:
+        port = free_udp_port()
+        masters.append(DcpMasterProcess(target, port))
+        assert masters[0].wait_stepping()
+        started = masters[0].kill()
+        masters.append(DcpMasterProcess(target, port, 200))
+        status, out, err = masters[1].finish()
+        assert status == 0 and out.split() == ["stepping", "stopped"], err
+        assert time.monotonic() - started < 9.0
+        assert target.wait_for(r"ended: its master registered again \(started again on the same port\)")
+    finally:
+        for m in masters:
+            m.kill()
+        target.stop()
+    assert target.counters()["reregisters"] == 1
+
+
+def test_a_live_master_is_not_taken_over(target):
+    """issue 24, item 15: one STC_register with the slave's UUID from another local socket no longer ends a live
+    session: it is refused, and the master steps on with its sequence ids undisturbed."""
+    from comanip.hil_link.dcp import pdu as P
+    from comanip.hil_link.dcp.constants import Error, State
+
+    first = _link(target)
+    stray = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        first.start(0.0)
+        for k in range(10):
+            first.step(k, k * H, H, *_samples(k))
+        uid = P.uuid_bytes(first.description.uuid)
+        for seq in (0, first.master.seq):  # any sequence id, also the one the master sends next
+            stray.sendto(P.encode(P.STC_register(seq, 1, State.ALIVE, uid, OpMode.NRT, 1, 0)),
+                         (target.host, target.port))
+            stray.settimeout(5.0)
+            reply = P.decode(stray.recv(2048))
+            assert reply.type_id.name == "RSP_nack"
+            assert reply.error_code == Error.PROTOCOL_ERROR_PDU_NOT_ALLOWED_IN_THIS_STATE
+        for k in range(10, 20):
+            first.step(k, k * H, H, *_samples(k))
+        assert first.stop() is True
+    finally:
+        stray.close()
+        first.close()
     target.stop()
-    assert target.counters()["takeovers"] == 1
+    c = target.counters()
+    assert c["takeovers"] == 0 and c["takeovers_refused"] == 2 and c["steps"] == 20
 
 
 def test_dcp_target_killed_mid_run_stops_within_the_timeout_with_a_partial_result(hil_reference, tmp_path):

@@ -39,19 +39,21 @@ class Slave:
     host, port : str, int, optional
         Control address to bind; default the description's Control host and port.  Port 0: a free
         one, written back into ``description.control_port``.
-    initialize, configure, takeover : optional
-        See ``SlaveCore``.
+    initialize, configure, takeover, master_timeout_s : optional
+        See ``SlaveCore``; ``serve`` ends a vanished master's session (``SlaveCore.check_master``) within
+        ``master_timeout_s`` plus one pass of its loop (``POLL_MAX_S``).
     spin_s : float
         How long before a soft-real-time step, and after a datagram, the loop polls without sleeping [s].
     """
 
     def __init__(self, description, step, *, host=None, port=None, initialize=None, configure=None, spin_s=0.0005,
-                 takeover=False):
+                 takeover=False, master_timeout_s=None):
         host = host or description.control_host or "127.0.0.1"
         port = description.control_port if port is None else port
         if port is None:
             raise ValueError(f"slave description {description.name!r} has no Control port and none was given")
-        self.core = SlaveCore(description, step, initialize=initialize, configure=configure, takeover=takeover)
+        self.core = SlaveCore(description, step, initialize=initialize, configure=configure, takeover=takeover,
+                              master_timeout_s=master_timeout_s)
         self.description = description
         self.spin_s = float(spin_s)
         self.sock = self._bind(host, port)
@@ -119,6 +121,8 @@ class Slave:
                 busy_until = mono() + spin_s
             if core.next_tick is not None and mono() >= core.next_tick:
                 self._transmit(core.tick(mono()))
+            if core.master_heard is not None and core.master_timeout_s is not None:
+                core.check_master(mono())
             if self._generation != core.listen_generation:
                 self._reconcile()
             if until is not None and until(core):
@@ -159,7 +163,8 @@ class Slave:
         c = self.core.counters
         drops = {k: v for k, v in c.items() if k not in ("received", "sent", "acks", "nacks", "notifications",
                                                           "steps", "data_in", "data_out", "data_gaps", "late_steps",
-                                                          "takeovers")
+                                                          "takeovers", "reregisters", "takeovers_refused",
+                                                          "masters_vanished")
                  and v}
         text = (f"DCP slave {self.description.name!r} on {self.host}:{self.port}: state {self.core.state.name}, "
                 f"{c['steps']} steps ({c['late_steps']} late, max {self.core.max_late_s * 1e3:.2f} ms); "
@@ -181,7 +186,7 @@ class Slave:
                 return
             except OSError:  # e.g. an ICMP error report on some platforms: nothing to read
                 return
-            self._transmit(core.handle(memoryview(rx)[:n], addr))
+            self._transmit(core.handle(memoryview(rx)[:n], addr, time.monotonic()))
 
     def _transmit(self, datagrams):
         sendto = self.sock.sendto

@@ -121,10 +121,18 @@ class SlaveCore:
         ``configure(parameters)`` at STC_configure, with the parameter values by name.
     mono, wall : callables, optional
         Monotonic and Unix clocks [s] (tests replace them).
+    master_timeout_s : float, optional
+        Not DCP: a master from which nothing has come (no request, no data) for longer than this [s]
+        is taken as vanished; ``check_master`` then ends its session (``abandon``, back to ALIVE),
+        counted in ``masters_vanished``.  None: a session waits for its master for ever (DCP).
     takeover : bool
-        Not DCP: a valid STC_register (our UUID, state ALIVE) from another address than the current
-        master's ends that master's session first (``abandon``), as if the slave had been restarted:
-        a master that died mid-session does not leave the slave unusable.  Counted in ``takeovers``.
+        Not DCP: a valid STC_register (our UUID, state_id ALIVE) during a session is taken, ending
+        that session first (``abandon``, as if the slave had been restarted), when it comes from the
+        master's own address (the master started again on its fixed port: ``reregisters``) or when
+        the master is vanished (silent for longer than ``master_timeout_s``: ``takeovers``).  From
+        another address while the master is still heard from it is refused with RSP_nack
+        PROTOCOL_ERROR_PDU_NOT_ALLOWED_IN_THIS_STATE without consuming a sequence id
+        (``takeovers_refused``): no local process ends or disturbs a live session that way.
 
     Attributes
     ----------
@@ -141,7 +149,7 @@ class SlaveCore:
     """
 
     def __init__(self, description, step, *, initialize=None, configure=None, mono=time.monotonic, wall=time.time,
-                 takeover=False):
+                 takeover=False, master_timeout_s=None):
         self.description = description
         self._step_fn = step
         self._initialize_fn = initialize
@@ -153,8 +161,13 @@ class SlaveCore:
         self._logging = description.has_log and (description.capability("canProvideLogOnRequest")
                                                  or description.capability("canProvideLogOnNotification"))
         self.takeover = takeover
+        if master_timeout_s is not None and not master_timeout_s > 0:
+            raise ValueError(f"master_timeout_s = {master_timeout_s!r}: must be > 0 s (or None)")
+        self.master_timeout_s = master_timeout_s
+        self.master_heard = None  # monotonic time of the last datagram from the master (or data it sent)
         self.counters = dict.fromkeys(("received", "sent", "acks", "nacks", "notifications", "steps", "data_in",
-                                       "data_out", "data_gaps", "late_steps", "takeovers"), 0)
+                                       "data_out", "data_gaps", "late_steps", "takeovers", "reregisters",
+                                       "takeovers_refused", "masters_vanished"), 0)
         self.counters.update(dict.fromkeys(SLAVE_DROP_REASONS, 0))
         self.nacks_by_error = {}
         self.max_late_s = 0.0
@@ -253,10 +266,13 @@ class SlaveCore:
         self._send(P.NTF_state_changed(self.dcp_id, state), self.master)
 
     # ------------------------------------------------------------------ entry points
-    def handle(self, data, source):
-        """Process one datagram from ``source`` (host, port); returns [(bytes, (host, port)), ...] to send."""
+    def handle(self, data, source, now=None):
+        """Process one datagram from ``source`` (host, port) at monotonic time ``now`` [s] (default: the clock's);
+        returns [(bytes, (host, port)), ...] to send."""
         self._out = []
         self.counters["received"] += 1
+        if now is None:
+            now = self._mono()
         try:
             pdu = P.decode(data)
         except P.Malformed as m:
@@ -266,17 +282,53 @@ class SlaveCore:
                 self.counters[m.reason] += 1
             return self._out
         ptype = pdu.type_id
-        if (self.takeover and ptype == T.STC_register and self.state is not S.ALIVE and source != self.master
+        if (self.takeover and ptype == T.STC_register and self.state is not S.ALIVE
                 and pdu.slave_uuid == self._uuid and pdu.state_id == S.ALIVE):
-            self.counters["takeovers"] += 1
-            self.abandon(f"STC_register from {source[0]}:{source[1]}")
+            who = f"{source[0]}:{source[1]}"
+            if source == self.master:  # the master itself, started again on its fixed port
+                self.counters["reregisters"] += 1
+                self.abandon(f"STC_register again from the master's address {who}")
+            elif self.master_vanished(now):
+                self.counters["takeovers"] += 1
+                self.abandon(f"STC_register from {who}, the master silent for {now - self.master_heard:.3g} s")
+            else:  # a live master keeps its session, its sequence ids untouched (DCP would consume one)
+                self.counters["takeovers_refused"] += 1
+                self._nack(pdu.pdu_seq_id, Error.PROTOCOL_ERROR_PDU_NOT_ALLOWED_IN_THIS_STATE, source,
+                           sender=pdu.receiver, exp=(pdu.pdu_seq_id + 1) & _U16)
+                return self._out
+        if source == self.master:
+            self.master_heard = now
         if ptype in _DATA:
+            taken = self.counters["data_in"]
             self._data(pdu)
+            if self.counters["data_in"] != taken and self.state is not S.ALIVE:
+                self.master_heard = now  # data the master configured (perhaps from another socket of its)
         elif ptype < 0x90:
             self._request(pdu, source)
+            if ptype == T.STC_register and self.master == source:
+                self.master_heard = now
         else:
             self.counters["unexpected"] += 1
         return self._out
+
+    def master_vanished(self, now=None):
+        """True if a session is on and nothing has come from its master for longer than ``master_timeout_s``."""
+        if self.master_timeout_s is None or self.state is S.ALIVE or self.master_heard is None:
+            return False
+        return (self._mono() if now is None else now) - self.master_heard > self.master_timeout_s
+
+    def check_master(self, now=None):
+        """End the session of a vanished master (``master_vanished``): back to ALIVE, counted in
+        ``masters_vanished``.  Returns the reason (and keeps it in ``abandoned``), or None if the master is there."""
+        now = self._mono() if now is None else now
+        if not self.master_vanished(now):
+            return None
+        silent = now - self.master_heard
+        self.counters["masters_vanished"] += 1
+        master = self.master
+        self.abandon(f"the master {master[0]}:{master[1]} sent nothing for {silent:.3g} s "
+                     f"(more than master_timeout_s = {self.master_timeout_s:g} s)")
+        return self.abandoned
 
     def tick(self, now=None):
         """Run the soft-real-time steps due at monotonic time ``now``; returns the datagrams to send."""
@@ -326,6 +378,7 @@ class SlaveCore:
         self.dcp_id = 0
         self._last_seq = 0
         self.master = None
+        self.master_heard = None
 
     # ------------------------------------------------------------------ requests
     def _precheck(self, ptype, seq, receiver):

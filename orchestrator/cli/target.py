@@ -40,6 +40,9 @@ def add_parser(sub, name, help_text):
                    help="be a DCP 1.0 slave (docs/dcp-profile.md) instead of a comanip v1 target")
     p.add_argument("--write-dcpx", type=Path, default=None, metavar="FILE",
                    help="with --dcp: write the slave description (dcpx, with the port bound) to FILE, then serve")
+    p.add_argument("--master-timeout", type=float, default=None, metavar="S",
+                   help="with --dcp: a master that sends nothing for S seconds is gone: its session ends, the slave is "
+                        "back in ALIVE for any master (default 10; docs/dcp-profile.md, section 5)")
     p.add_argument("--spin-us", type=float, default=None, metavar="US",
                    help=f"after each datagram, poll without sleeping for this long (default {SPIN_S * 1e6:g} us; "
                         "with --dcp 500 us, also before each soft-real-time step; 0: sleep, lowest CPU use)")
@@ -58,6 +61,13 @@ def run(args):
         raise UserError("--write-dcpx: only with --dcp (a DCP slave has a slave description; v1 has none)")
     if args.dcp and args.chaos is not None:
         raise UserError("--chaos: only for the v1 target (not with --dcp)")
+    if args.master_timeout is not None:
+        from ..hil.dcp_target import MAX_MASTER_TIMEOUT_S
+
+        if not args.dcp:
+            raise UserError("--master-timeout: only with --dcp (the v1 target's START takes a session over)")
+        if not 0 < args.master_timeout <= MAX_MASTER_TIMEOUT_S:
+            raise UserError(f"--master-timeout {args.master_timeout:g}: must be in (0, {MAX_MASTER_TIMEOUT_S:g}] s")
     values, note = {}, "paper scenario"
     if args.ssv is not None:  # (the SSP readers are imported only then)
         from ..hil.target import values_from_ssv
@@ -72,11 +82,13 @@ def run(args):
         if ignored:
             note += f" ({ignored} other entries ignored)"
     if args.dcp:
-        from ..hil.dcp_target import DcpxWriteError, run_dcp_target
+        from ..hil.dcp_target import DEFAULT_MASTER_TIMEOUT_S, DcpxWriteError, run_dcp_target
 
         spin_s = 0.0005 if args.spin_us is None else args.spin_us * 1e-6
+        timeout = DEFAULT_MASTER_TIMEOUT_S if args.master_timeout is None else args.master_timeout
         try:
-            return run_dcp_target(args.host, args.port, values, note, write_dcpx=args.write_dcpx, spin_s=spin_s)
+            return run_dcp_target(args.host, args.port, values, note, write_dcpx=args.write_dcpx, spin_s=spin_s,
+                                  master_timeout_s=timeout)
         except ValueError as exc:  # the controller's h is no DCP time resolution
             raise UserError(f"Controller.h: {exc}") from None
         except DcpxWriteError as exc:

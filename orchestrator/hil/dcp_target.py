@@ -31,7 +31,7 @@ from comanip.hil_link.dcp.slave import Slave
 from ..files import write_atomic
 from .target import _peer_text, _raise_stop, _Stop, parameter_summary
 
-__all__ = ["ControllerSlave", "run_dcp_target", "DcpxWriteError"]
+__all__ = ["ControllerSlave", "run_dcp_target", "DcpxWriteError", "DEFAULT_MASTER_TIMEOUT_S", "MAX_MASTER_TIMEOUT_S"]
 
 
 class DcpxWriteError(OSError):
@@ -56,22 +56,31 @@ class _Session:
         self.counters0 = dict(counters)
 
 
+DEFAULT_MASTER_TIMEOUT_S = 10.0  # a master that sends nothing for this long is gone (docs/dcp-profile.md, §5)
+MAX_MASTER_TIMEOUT_S = 86400.0
+
+
 class ControllerSlave:
     """The controller's core as a DCP slave on ``host``:``port`` (0: a free port, then in ``description``).
 
     ``values``: Controller parameter values over the defaults (as ``comanip target --ssv``);
-    ``log(text)``: where session events go.  A STC_register from another master while a session is on
-    takes the slave over (``SlaveCore`` ``takeover``), as a new START does on the v1 target.
+    ``log(text)``: where session events go.  A master that sends nothing for ``master_timeout_s`` [s] is
+    taken as gone: its session ends and any master may register, from any port; a STC_register from the
+    master's own address starts a new session at once (a master started again on its fixed port); one
+    from another address is refused while the master is heard from (``SlaveCore`` ``takeover``).
     """
 
-    def __init__(self, values=None, host="127.0.0.1", port=cd.DEFAULT_PORT, log=None, spin_s=0.0005):
+    def __init__(self, values=None, host="127.0.0.1", port=cd.DEFAULT_PORT, log=None, spin_s=0.0005,
+                 master_timeout_s=DEFAULT_MASTER_TIMEOUT_S):
         self.values = dict(values or {})
         self.params = controller_params(self.values)  # ParameterError now rather than at the first session
         self.log = log or (lambda text: None)
         desc = cd.controller_description(CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, self.params.h, host, port,
                                          mode=self.params.mode, delay_steps=self.params.delay_steps)
         self._time_vr = desc.variable(cd.TIME_INPUT).value_reference
-        self.slave = Slave(desc, self._step, configure=self._configure, spin_s=spin_s, takeover=True)
+        self.slave = Slave(desc, self._step, configure=self._configure, spin_s=spin_s, takeover=True,
+                           master_timeout_s=master_timeout_s)
+        self.master_timeout_s = master_timeout_s
         self.description = desc
         self.session = None
         self.sessions = 0
@@ -140,7 +149,13 @@ class ControllerSlave:
         s = self.session
         self.session = None
         c, c0 = core.counters, s.counters0
-        how = "taken over by another master" if c["takeovers"] > c0["takeovers"] else "ended"
+        how = "ended"
+        if c["masters_vanished"] > c0["masters_vanished"]:
+            how = f"ended: master vanished ({core.abandoned}); back to ALIVE"
+        elif c["takeovers"] > c0["takeovers"]:
+            how = f"taken over by another master ({core.abandoned})"
+        elif c["reregisters"] > c0["reregisters"]:
+            how = "ended: its master registered again (started again on the same port)"
         text = f"session from {_peer_text(s.master)} {how} after {c['steps'] - c0['steps']} steps"
         if s.op_mode is OpMode.SRT:
             text += (f" (soft real time: {c['late_steps'] - c0['late_steps']} steps late by more than h/2, max "
@@ -154,7 +169,8 @@ class ControllerSlave:
         self.slave.close()
 
 
-def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.0005, out=sys.stdout):
+def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.0005, out=sys.stdout,
+                   master_timeout_s=DEFAULT_MASTER_TIMEOUT_S):
     """``comanip target --dcp``: bind, write the dcpx if asked, serve until SIGINT/SIGTERM, print the counters; 0.
 
     OSError if the port cannot be bound or the dcpx cannot be written.
@@ -164,7 +180,7 @@ def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.00
         out.write(text + "\n")
         out.flush()
 
-    target = ControllerSlave(values, host, port, log=say, spin_s=spin_s)
+    target = ControllerSlave(values, host, port, log=say, spin_s=spin_s, master_timeout_s=master_timeout_s)
     previous = {sig: signal.signal(sig, _raise_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     reason = None
     try:
@@ -175,6 +191,7 @@ def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.00
                 f"NRT and SRT, docs/dcp-profile.md section 12)")
             say(f"parameters: {source_note}: {parameter_summary(target.params)}")
             say("mode, delay_steps, t_start: set by each master (CFG_parameter)")
+            say(f"a master that sends nothing for {master_timeout_s:g} s is gone: its session ends (--master-timeout)")
             if write_dcpx is not None:
                 _write(write_dcpx, d)
                 say(f"dcpx: {write_dcpx}")

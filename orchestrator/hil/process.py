@@ -2,6 +2,8 @@
 
 Started with ``python -m comanip target --port 0``; the address is read from its
 first lines.  Always ended by whoever starts it (``stop``, ``kill`` or ``with``).
+``DcpMasterProcess`` is a DCP master in a child process on a fixed port (as DCPLib's
+example master), to kill mid-run and start again.
 """
 
 import json
@@ -12,7 +14,7 @@ import sys
 import threading
 import time
 
-__all__ = ["TargetProcess"]
+__all__ = ["TargetProcess", "DcpMasterProcess", "free_udp_port"]
 
 
 class TargetProcess:
@@ -117,3 +119,62 @@ class TargetProcess:
     def __exit__(self, *exc):
         self.stop()
         return False
+
+
+_MASTER_SCRIPT = """
+import math, sys
+from comanip.controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+from comanip.hil_link import comanip_dcp as cd
+host, port, local_port, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+h = 1e-4
+desc = cd.controller_description(CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, h, host, port)
+link = cd.DcpLink(host, port, 2.0, 1, 0, desc, list(CONTROLLER_INPUTS), list(CONTROLLER_OUTPUTS), local_port=local_port)
+link.start(0.0)
+k = 0
+while steps < 0 or k < steps:
+    link.step(k, k * h, h, math.pi / 6, 2 * math.pi / 3, 0.0, 0.0)
+    k += 1
+    if k == 100:
+        print("stepping", flush=True)
+print("stopped" if link.stop() else "not stopped", flush=True)
+"""
+
+
+def free_udp_port(host="127.0.0.1"):
+    """A UDP port free on ``host`` now."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+class DcpMasterProcess:
+    """The bridge's DCP master (``DcpLink``, NRT) in a child process bound to ``local_port``, driving ``target``.
+
+    It steps until killed (``steps`` < 0) or ``steps`` steps and then stops and deregisters; it prints
+    ``stepping`` after 100 steps and ``stopped`` (or ``not stopped``) at the end.  Always end it (``kill``,
+    ``finish``).
+    """
+
+    def __init__(self, target, local_port, steps=-1):
+        self.proc = subprocess.Popen([sys.executable, "-c", _MASTER_SCRIPT, target.host, str(target.port),
+                                      str(local_port), str(steps)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True)
+
+    def wait_stepping(self):
+        """Block until it has made 100 steps; False if it ended first."""
+        return self.proc.stdout.readline().strip() == "stepping"
+
+    def finish(self, timeout=60.0):
+        """(exit status, stdout, stderr) once it has ended by itself."""
+        out, err = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode, out, err
+
+    def kill(self):
+        """SIGKILL and wait (a master that crashed); returns the monotonic time of the kill."""
+        killed = time.monotonic()
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+        return killed
