@@ -198,7 +198,12 @@ class DcpLink:
 
     # ------------------------------------------------------------------ life cycle
     def start(self, t_start):
-        """Register, configure (mode, delay_steps, t_start), prepare, configure; NRT: run.  Returns a summary dict."""
+        """Register, configure (mode, delay_steps, t_start), prepare, configure; NRT: run.  Returns a summary dict.
+
+        A Ctrl-C may end it anywhere (KeyboardInterrupt; the bridge closes the link): every moment of it is a
+        wait for the slave or on the way to one (orchestrator/cli/stops.py, the mark below).
+        """
+        _comanip_interruptible_wait = True  # noqa: F841
         m = self.master
         if "t_start" in self.parameters:
             self.parameters["t_start"] = float(t_start)
@@ -217,6 +222,7 @@ class DcpLink:
 
     def step(self, k, t, h, q1, q2, dq1, dq2):
         """The slave's outputs (in ``outputs`` order) for the inputs sampled at step k, time t [s]."""
+        _comanip_interruptible_wait = True  # noqa: F841 - a Ctrl-C may end it anywhere (see start)
         m = self.master
         values = m.inputs
         values["q1"], values["q2"], values["dq1"], values["dq2"] = q1, q2, dq1, dq2

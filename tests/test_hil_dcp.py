@@ -8,12 +8,12 @@ Every test that needs a target starts its own ``comanip target --dcp --port 0`` 
 import json
 import math
 import re
-import signal
 import socket
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -390,33 +390,15 @@ def test_no_slave_fails_at_initialisation_naming_it(fmus):
 # ---------------------------------------------------------------------------- Ctrl-C (issue 13 item 4)
 
 
-@pytest.mark.parametrize("protocol, awaited", [(1, "START"), (2, "its registration and configuration")])
-def test_ctrl_c_while_the_bridge_waits_at_start_is_one_clean_line(fmus, tmp_path, protocol, awaited):
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:  # a target that never answers
-        silent.bind(("127.0.0.1", 0))
-        port = silent.getsockname()[1]
-        run = subprocess.Popen([sys.executable, "-m", "comanip", "run", "--hil", "--mode", "es",
-                                "--stop-time", "0.01", "--no-plots", "--out", str(tmp_path), "--set",
-                                f"Controller.port={port}", "--set", "Controller.timeout_s=30", "--set",
-                                f"Controller.protocol={protocol}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
-        try:
-            silent.settimeout(60)
-            silent.recvfrom(2048)  # the bridge's START / STC_register: it is waiting now
-            sent = time.monotonic()
-            run.send_signal(signal.SIGINT)
-            out, err = run.communicate(timeout=30)
-            elapsed = time.monotonic() - sent
-        finally:
-            if run.poll() is None:
-                run.kill()
-                run.wait()
-    assert "Fatal py exception" not in err and "KeyboardInterrupt" not in err and "Traceback" not in err, err
-    lines = err.strip().splitlines()
-    # comanip run stops at once (the bridge's wait is interruptible: orchestrator/cli/stops.py), one line, 130
-    assert run.returncode == 130 and len(lines) == 1, err
-    assert "interrupted by SIGINT before the run started" in lines[0], err
-    assert elapsed < 10  # not the 30 s timeout
+@pytest.mark.parametrize("protocol, runs", [(1, 2), (2, 3)])
+def test_ctrl_c_while_the_bridge_waits_at_start_is_one_clean_line(fmus, protocol, runs):
+    """comanip run stops at once (the bridge's wait is interruptible: orchestrator/cli/stops.py), one line, 130 —
+    every time: a Ctrl-C between the DCP master's send and its wait used to wait for timeout_s (issue 24, item
+    16).  benchmarks/ctrl_c_at_start.py (which this runs a few times) says what a clean run is."""
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "ctrl_c_at_start.py"
+    out = subprocess.run([sys.executable, str(script), "--runs", str(runs), "--protocol", str(protocol)],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and f"clean: {runs} of {runs}" in out.stdout, out.stdout + out.stderr
 
 
 # ---------------------------------------------------------------------------- the bridge's hil_link stays its own

@@ -445,6 +445,9 @@ class Master:
 
     def _request(self, pdu, timeout_s=None, deadline=None):
         """Send a request and return its response PDU (RSP_ack/state_ack/error_ack/log_ack)."""
+        # a Ctrl-C may end this call anywhere, also between the send and the wait (orchestrator/cli/stops.py):
+        # one that came there was only noted, and the wait then ran into its timeout
+        _comanip_interruptible_wait = True  # noqa: F841
         seq = self._next_seq()
         if pdu.pdu_seq_id != seq:
             pdu = pdu._replace(pdu_seq_id=seq)
@@ -464,6 +467,7 @@ class Master:
 
     def _command(self, pdu, state, timeout_s=None, deadline=None, extra=None):
         """A state command: its RSP_ack, then the notification of ``state`` (and ``extra``'s condition)."""
+        _comanip_interruptible_wait = True  # noqa: F841 - a Ctrl-C may end this call (see _request)
         if deadline is None:
             deadline = self._clock() + (self.timeout_s if timeout_s is None else timeout_s)
         if len(self.states) > 4096:  # a long run: keep the recent history only
