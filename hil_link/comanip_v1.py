@@ -33,7 +33,7 @@ __all__ = [
     "START", "READY", "STEP", "OUTPUT", "STOP", "ACK", "RESET", "ERROR", "TYPE_NAMES", "REQUESTS", "REPLIES",
     "HEADER", "STRUCTS", "SIZES", "ERROR_CODES", "ERROR_TEXT_BYTES", "DROP_REASONS",
     "Malformed", "LinkError", "decode", "encode", "encode_into", "error_text", "next_seq",
-    "check_link_parameters", "Link",
+    "check_link_parameters", "max_start_time", "start_time_problem", "Link",
 ]
 
 MAGIC = 0x434D4E50  # b"CMNP"
@@ -216,6 +216,21 @@ def _error_message(fields):
     code, ref_type, k, raw = fields
     text = raw.rstrip(b"\0").decode("utf-8", "replace")
     return ERROR_CODES.get(code, f"code {code}"), TYPE_NAMES.get(ref_type, str(ref_type)), k, text
+
+
+def max_start_time(h):
+    """The largest |t_start| [s] a target takes for its sampling step ``h`` [s]: t_start + k h must resolve a
+    millionth of a step (the double's spacing there at most 1e-6 h), so that t = t_start + k h names step k."""
+    return h * 2.0 ** 52 * 1e-6
+
+
+def start_time_problem(t_start, h):
+    """None if ``t_start`` [s] is usable with the sampling step ``h`` [s] (``max_start_time``), else why not."""
+    limit = max_start_time(h)
+    if not (math.isfinite(t_start) and abs(t_start) <= limit):
+        return (f"t_start = {t_start!r} s is out of range: allowed |t_start| <= {limit:.6g} s with h = {h!r} s "
+                "(beyond it t_start + k h no longer tells the steps apart)")
+    return None
 
 
 def check_link_parameters(host, port, timeout_s, mode):

@@ -164,6 +164,16 @@ def test_a_controller_fault_ends_the_step_and_the_target_names_it(target):
         link.close()
 
 
+def test_the_dcp_target_refuses_a_start_time_that_cannot_tell_its_steps_apart(target):
+    link = _link(target)
+    try:
+        with pytest.raises(hp.LinkError, match="ERROR"):
+            link.start(1e308)
+    finally:
+        link.close()
+    assert target.wait_for(r"configuration refused: t_start = 1e\+308 s is out of range: allowed \|t_start\| <= ")
+
+
 MASTER_TIMEOUT_S = 1.0
 
 def test_a_killed_master_is_noticed_and_a_new_one_from_the_same_port_is_served():

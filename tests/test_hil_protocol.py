@@ -226,6 +226,23 @@ def test_target_start_refusals_and_controller_faults():
     assert server.session is s
 
 
+def test_target_refuses_a_start_time_that_cannot_tell_its_steps_apart():
+    """issue 24, item 17: START with t_start = 1e308 was taken, then STEP 1 refused with a confusing BAD_TIME."""
+    server = TargetServer({})
+    limit = hp.max_start_time(1e-4)
+    assert limit == pytest.approx(4.5e5, rel=0.01) and math.ulp(limit) <= 1e-6 * 1e-4
+    for t_start in (1e308, -1e308, 1.01 * limit):
+        _, (t, _, _, _, err) = _request(server, hp.encode(hp.START, S, 1, 0, 1, 0, t_start, 0.0))
+        assert t == hp.ERROR and hp.ERROR_CODES[err[0]] == "BAD_PARAMETER" and server.session is None
+        assert f"START: t_start = {t_start!r} s is out of range: allowed |t_start| <= ".encode() in err[3]
+    t_start = 0.99 * limit  # the largest start times still step
+    _, (t, *_rest) = _request(server, hp.encode(hp.START, S, 2, 0, 1, 0, t_start, 0.0))
+    assert t == hp.READY
+    for k in range(3):
+        _, (t, *_rest) = _request(server, hp.encode(hp.STEP, S, 3 + k, 0, k, t_start + k * 1e-4, 1e-4, *Q0))
+        assert t == hp.OUTPUT
+
+
 # ---------------------------------------------------------------------------- a target process
 
 

@@ -24,6 +24,7 @@ from comanip.controller import EstimateScaleController
 from comanip.controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 from comanip.controller.parameters import controller_params
 from comanip.hil_link import comanip_dcp as cd
+from comanip.hil_link.comanip_v1 import start_time_problem
 from comanip.hil_link.dcp import dcpx
 from comanip.hil_link.dcp.constants import OpMode, State
 from comanip.hil_link.dcp.slave import Slave
@@ -95,7 +96,12 @@ class ControllerSlave:
         except Exception as exc:
             self.log(f"session from {_peer_text(s.master)}: configuration refused: {exc}")
             raise
-        s.params, s.t_start, s.h = params, float(parameters["t_start"]), params.h
+        t_start = float(parameters["t_start"])
+        problem = start_time_problem(t_start, params.h)
+        if problem:
+            self.log(f"session from {_peer_text(s.master)}: configuration refused: {problem}")
+            raise ValueError(problem)
+        s.params, s.t_start, s.h = params, t_start, params.h
         s.core = EstimateScaleController(params, t_start=s.t_start)
         s.has_t = any(vr == self._time_vr for table in core.inputs.values() for vr, _ in table.values())
         self.log(f"session from {_peer_text(s.master)}: {core.op_mode.name}, mode {params.mode}, delay_steps "

@@ -143,6 +143,9 @@ class TargetServer:
         if h != 0.0 and abs(h - params.h) > 1e-12 * params.h:
             return self._error(session, seq, 3, hp.START, 0,
                                f"step h = {h!r} s differs from the target's sampling step h = {params.h!r} s")
+        problem = hp.start_time_problem(t_start, params.h)
+        if problem:  # e.g. 1e308: t_start + h == t_start, and STEP 1 would be refused as BAD_TIME
+            return self._error(session, seq, 2, hp.START, 0, f"START: {problem}")
         old = self.session
         s = self.session = _Session(session, peer, seq, params, t_start)
         s.ready = s.last_reply = self._ready(s, seq)
