@@ -35,7 +35,7 @@ from ..scenario import RunRequest, make_plan, open_system
 from ..scenario.plan import check_request
 from ..scenario.run import cycle_settings, master_options
 from .errors import HelpFormatter, Interrupted, UserError, busy
-from .outputs import OutputFolder, partial_name
+from .outputs import FIGURES, RECORD, OutputFolder, partial_name
 from .stops import StopRequests
 
 __all__ = ["add_parser", "Progress", "request_of"]
@@ -171,6 +171,7 @@ def run(args):
         except UserError as exc:
             raise UserError(show(str(exc))) from None
         stops.check()
+        out.claim(output_names(plan, args), input_files(plan, args, show))
         for note in plan.notes:
             print(f"note: {note}")
         out.create()
@@ -223,6 +224,34 @@ def summary_lines(m):
     return lines
 
 
+def output_names(plan, args):
+    """The names this run may write in its folder: metrics.json, each mode's CSV and partial CSV, the figures.
+
+    UserError if --output-file names one of the others (its CSV would replace the run's metrics.json or a figure).
+    """
+    csvs = [n for m in plan.modes for n in (plan.csv_names[m], partial_name(plan.csv_names[m]))]
+    others = [RECORD, *([] if args.no_plots else FIGURES)]
+    if args.output_file is not None:
+        clash = [n for n in csvs if n in (RECORD, *FIGURES)]
+        if clash:
+            raise UserError(f"--output-file {args.output_file}: {clash[0]} is the name of the run's "
+                            f"{'record' if clash[0] == RECORD else 'figure'}: give the CSV another name")
+    return csvs + others
+
+
+def input_files(plan, args, show):
+    """(how the run names it, path) of every file the run reads: the system, its parameter sets, --ssv, the FMUs."""
+    system = plan.system
+    base = Path(system.base_dir or ".")
+    files = [(f"--ssp {args.ssp}", args.ssp)] if args.ssp is not None else []
+    if system.ssd_path is not None:
+        files.append((f"the system {show(str(system.ssd_path))}", system.ssd_path))
+    files += [(f"its parameter set {show(str(base / s))}", base / s) for s in system.parameter_sources]
+    files += [(f"--ssv {p}", p) for p in plan.ssv_files]
+    files += [(f"the FMU {f.shown}", f.path) for f in plan.fmus.values()]
+    return files
+
+
 class Session:
     """One ``comanip run``: its modes in turn, then the figures; metrics.json after every change of state."""
 
@@ -270,7 +299,7 @@ class Session:
         self.provenance["status"] = status
         if status != "running":
             self.provenance["ended"] = pv.now()
-        self.provenance["files"] = [n for n in self.out.written if n != "metrics.json"]
+        self.provenance["files"] = self.out.file_records()  # name, size, SHA-256: what a later run may remove
         doc = {**self.metrics, "provenance": self.provenance}
         with self.stops.shielded():
             self.out.write("metrics.json", json_text(doc))
@@ -334,7 +363,7 @@ class Session:
                 return self.stopped_early(mode, exc)
             result.info["real_time"] = args.real_time
             with self.stops.shielded():
-                self.out.write(plan.csv_names[mode], result.csv_text())  # on disk before the FMUs are freed
+                self.out.write(plan.csv_names[mode], result.csv_chunks())  # on disk before the FMUs are freed
             self.results[mode] = result
             T, T0, _, F_max = self.cycle_settings(mode)
             with self.stops.shielded():  # a signal now must not lose the numbers of a finished simulation
@@ -382,7 +411,7 @@ class Session:
         if result is not None:
             result = result.without_repeated_last_row()
             with self.stops.shielded():
-                self.out.write(name, result.csv_text())
+                self.out.write(name, result.csv_chunks())
         self.metrics[mode] = {"status": "partial", "file": name if result is not None else None, "error": message,
                               "steps": int(info.get("steps", 0)),
                               "t_end_s": float(result.time[-1]) if result is not None and len(result) else None,

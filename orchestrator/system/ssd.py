@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..files import write_atomic
-from .ssv import SSC_NS, SSV_NS, SSVError, read_ssv, ssv_values
+from .names import escaped, normalisation_note
+from .ssv import SSC_NS, SSV_NS, SpellingError, SSVError, parse_real, read_ssv, ssv_values
 from .xmlsafe import UnsafeXML, parse_xml_file
 
 __all__ = [
@@ -114,9 +115,9 @@ def _where(path, *parts):
 def _float(text, where):
     """A finite number from an attribute's text; SSPError naming ``where`` otherwise."""
     try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise SSPError(f"{where}: {text!r} is not a number") from None
+        value = parse_real(text)  # the spelling of SSV values (ssv.py): no '1_0', no spaces, ASCII digits
+    except SpellingError as exc:
+        raise SSPError(f"{where}: {exc}") from None
     if not math.isfinite(value):
         raise SSPError(f"{where}: {text!r} is out of range: allowed a finite number")
     return value
@@ -348,8 +349,9 @@ def _read_master_annotation(sys_el, system, path):
             system.order = master.get("order").split()
             unknown = [n for n in system.order if n not in system.components]
             if unknown or sorted(system.order) != sorted(system.components):
+                note = "".join(normalisation_note(n, system.components, "component") for n in unknown[:1])
                 raise SSPError(f"{where}: order {system.order} must name every component once "
-                               f"({', '.join(system.components)})")
+                               f"({', '.join(map(escaped, system.components))}){note}")
         if master.get("scheme"):
             if master.get("scheme") not in ("gauss-seidel", "jacobi"):
                 raise SSPError(f"{where}: scheme {master.get('scheme')!r} (gauss-seidel or jacobi)")
