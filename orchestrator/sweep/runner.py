@@ -20,8 +20,10 @@ before the next is handled (``table``), so nothing finished is lost.
 import collections
 import logging
 import os
+import shutil
 import signal
 import sys
+import tempfile
 import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor
@@ -100,7 +102,15 @@ def prepare(spec, options):
     (``scenario``), as for ``comanip run``: the system's values, the spec's SSV files, ``--ssv``,
     ``[fixed]``, then each point's axes; each checked against its FMU before any worker starts.
     """
-    from ..scenario.plan import experiment, resolve_settings, ssv_settings, system_settings
+    from ..scenario.plan import (
+        check_connections,
+        check_table,
+        experiment,
+        resolve_settings,
+        result_columns,
+        ssv_settings,
+        system_settings,
+    )
     from ..scenario.system import describe_fmus, open_system
     from ..scenario.values import Setting, check_value, start_value
     from .worker import system_payload
@@ -114,11 +124,14 @@ def prepare(spec, options):
             raise SpecError(f"{system_path}: --in-process runs comanip's own Plant, Human and Controller only "
                             f"(this system has {', '.join(system.components)})")
         fmus = describe_fmus(system, opened.show)
+        check_connections(system, fmus, shown)
         variables = _parameters(fmus)
         integers = {k for k, v in variables.items() if v.type == "Integer"}
         spec.check_against(variables, integers)
-        _, stop, step, _ = experiment(system, shown, spec.stop_time, spec.step, stop_option=f"{spec.path}: stop_time",
-                                      step_option=f"{spec.path}: step")
+        _, stop, step, n_steps = experiment(system, shown, spec.stop_time, spec.step,
+                                            stop_option=f"{spec.path}: stop_time", step_option=f"{spec.path}: step")
+        check_table(n_steps, 1, result_columns(fmus), f"{spec.path}: stop_time = {stop:g}" if spec.stop_time
+                    is not None else f"{shown}: stopTime {stop:g}", every_option=None)  # a point's table, on its worker
         layers = [ssv_settings(system, ssv, f"{spec.path}: ssv") for ssv in spec.ssv]
         layers += [ssv_settings(system, ssv) for ssv in options.ssv]
         layers.append({k: Setting(v, f"{spec.path}: [fixed]", True) for k, v in spec.fixed.items()})
@@ -135,11 +148,15 @@ def prepare(spec, options):
         input_columns = [a.name for a in spec.axes] + [t for t in derived if t not in {a.name for a in spec.axes}]
         tasks, inputs = [], []
         base = {k: s.value for k, s in settings.items()}
+        axis_of = {t: a for a in spec.axes for t in a.targets}
         for i, point in enumerate(spec.points()):
             run_settings, assigned = spec.assignments(point, scale_from)
             params = dict(base)
             for key, value in assigned.items():
-                setting = Setting(value, f"{spec.path}: axis point {i}", True)
+                a = axis_of[key]
+                how = f" ({a.name} = {point[a.name]!r}" + (f" x the base {scale_from[key]!r} of {key})"
+                                                           if key in a.scale else ")") if a.name != key else ""
+                setting = Setting(value, f"{spec.path}: axis point {i}{how}", True)
                 assigned[key] = params[key] = check_value(key, setting, fmus[key.partition(".")[0]], connected)
             if "Controller" in system.components and "Controller.mode" not in spec.fixed:
                 params["Controller.mode"] = MODES[run_settings["mode"]]
@@ -256,7 +273,9 @@ def _on_sigterm(signum, frame):
     raise Interrupted(signum)  # like Ctrl-C; the command exits 128 + 15
 
 
-def _client(options, stream):
+def _client(options, stream, scratch=None):
+    """(client, cluster): of --scheduler (cluster None), or of a LocalCluster whose workers keep every file they
+    make in ``scratch`` (Dask's scratch space, and TMPDIR: the FMUs they extract, the system's folder)."""
     from distributed import Client, LocalCluster
 
     if options.scheduler:
@@ -267,10 +286,19 @@ def _client(options, stream):
         return client, None
     n = options.workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
     level = os.environ.get(LOG_ENV, "CRITICAL").upper()
-    with warnings.catch_warnings():  # the scheduler's HTTP endpoint (loopback) moves off a busy 8787 by itself
-        warnings.filterwarnings("ignore", message="Port .* is already in use")
+    import dask
+
+    where, config = {}, {}
+    if scratch is not None:
+        tmp = os.path.join(scratch, "tmp")
+        os.makedirs(tmp, exist_ok=True)
+        where = {"local_directory": scratch, "env": {"TMPDIR": tmp}}  # the nannies and workers
+        config = {"temporary-directory": scratch}  # the scheduler's own dask-scratch-space
+    with warnings.catch_warnings(), dask.config.set(config):
+        warnings.filterwarnings("ignore", message="Port .* is already in use")  # the HTTP endpoint moves off 8787
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL))
+                               dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL),
+                               **where)
     return Client(cluster), cluster
 
 
@@ -299,8 +327,11 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
     plugin_name = None
     start = time.perf_counter()
     stats = {"restarts": 0, "retries": 0, "pids": set()}
+    # a local cluster's workers write only into this folder, removed when the cluster is closed (also at Ctrl-C,
+    # SIGTERM: a worker killed by its nanny runs no clean-up of its own)
+    scratch = None if options.scheduler else tempfile.mkdtemp(prefix="comanip_sweep_cluster_")
     try:
-        client, cluster = _client(options, stream)
+        client, cluster = _client(options, stream, scratch)
         try:
             client.wait_for_workers(1, timeout=WORKER_WAIT_S)
         except TimeoutError:
@@ -433,6 +464,8 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
                 cluster.close(timeout=30)
             except Exception:
                 pass
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     return {"workers": len(stats["pids"]), "restarts": stats["restarts"], "retries": stats["retries"],
