@@ -368,3 +368,18 @@ def test_ecos_applies_no_system_level_parameter_set(fmus, tmp_path):
     # harmless for this system: paper.ssv holds the FMUs' defaults (tests/test_hosts_libcosim.py checks that)
     columns, data = _read_ecos_csv(out)
     assert data[0, columns["Plant.m_load"]] == pytest.approx(50.0)
+
+
+def test_native_host_passing_an_unencoded_path_under_an_odd_folder_name(host, fmus, recorded, tmp_path):
+    """Hosts such as fmusim and ecos pass ``file://`` + the path as it is, not percent-encoded (issue 23, defect 5):
+    a name whose ``%41`` decodes to another folder and whose ``#`` would end a URI's path falls back to the path
+    as given, and its ``%20`` (which pythonfmu's wrapper would make a space) goes through /proc/self/fd."""
+    folder = tmp_path / "dir é #%41 %20 \u202e\u05d0"
+    with zipfile.ZipFile(fmus["ComanipController"]) as z:
+        z.extractall(folder)
+    md = read_model_description(str(fmus["ComanipController"]))
+    steps = 200
+    out = tmp_path / "odd.csv"
+    run, got = _run_native(host, folder, md, _short_inputs(recorded, tmp_path, steps), out, clean_env(), steps=steps)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert np.array_equal(got[:, 1:], recorded[2][:steps])
