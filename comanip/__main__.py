@@ -2,6 +2,6 @@
 
 import sys
 
-from comanip.orchestrator.cli import main
+from comanip.command import main
 
 sys.exit(main())

@@ -79,3 +79,11 @@ def test_design_floquet_answers_in_json_and_by_exit_status(capsys):
     assert d["verdict"] == "unstable over the range" and d["mass_boundary_kg"] is None
     assert main(["design", "floquet", "--set", "Controller.T0=0.02"]) == 2
     assert "parameter T0 = 0.02 is out of range" in capsys.readouterr().err
+
+
+def test_design_sample_says_it_covers_the_estimation_loop_only(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["design", "sample", "--help"])
+    assert stop.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "estimation loop alone" in text and "does not cover the whole cycle" in text and "design floquet" in text

@@ -74,25 +74,26 @@ def main(argv=None):
 
 
 def _main(argv):
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = argv
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 0 if args.command is None else 2
-    from comanip.plant.validation import ParameterError
-
+    command = argv[0] if argv and not argv[0].startswith("-") else None
     try:
-        return args.func(args) or 0
-    except (UserError, ParameterError) as exc:
-        from ..system.names import escaped
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        args.argv = argv
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 0 if args.command is None else 2
+        command = args.command
+        from comanip.plant.validation import ParameterError
 
-        print(f"comanip {args.command}: error: {escaped(' '.join(str(exc).split()))}", file=sys.stderr)
-        return 2
-    except Interrupted as exc:
-        name = "SIGTERM" if exc.signum == 15 else "SIGINT"
-        print(f"comanip {args.command}: interrupted by {name} (nothing written)", file=sys.stderr)
-        return 128 + exc.signum
-    except KeyboardInterrupt:
-        print(f"comanip {args.command}: interrupted", file=sys.stderr)
-        return 130
+        try:
+            return args.func(args) or 0
+        except (UserError, ParameterError) as exc:
+            from ..system.names import escaped
+
+            print(f"comanip {command}: error: {escaped(' '.join(str(exc).split()))}", file=sys.stderr)
+            return 2
+    except KeyboardInterrupt as exc:  # errors.Interrupted (SIGTERM, SIGINT) or Ctrl-C's own KeyboardInterrupt
+        signum = getattr(exc, "signum", signal.SIGINT)
+        name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
+        print(f"comanip{' ' + command if command else ''}: interrupted by {name} (nothing written)", file=sys.stderr)
+        return 128 + signum

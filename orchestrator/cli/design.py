@@ -481,7 +481,11 @@ def add_parser(subparsers, name, help_text):
     s.set_defaults(func=_cmd_synthesize)
 
     m = sub.add_parser("sample", help="stability of the sampled estimator loop alone at the macro step h (the "
-                                      "estimation loop only: for the whole loop, floquet)")
+                                      "estimation loop only: for the whole loop, floquet)",
+                       description="The spectral radius of the sampled estimation loop alone (pure load, the "
+                                   "estimator, the host delay and its compensation) at the macro step h. It does not "
+                                   "cover the whole cycle (arm, human, estimate/apply switching): for that, comanip "
+                                   "design floquet (docs/stability.md compares both with simulation).")
     m.add_argument("--gains", default="1e5,-5", metavar="K0,..,Kp", help="estimator gains (default: 1e5,-5)")
     mass(m)
     m.add_argument("--step", type=float, default=1e-4, metavar="H", help="macro step h [s] (default 1e-4)")

@@ -1,0 +1,52 @@
+"""The ``comanip`` command as a process (the console script and ``python -m comanip``): Ctrl-C and SIGTERM
+are handled from its first line to its last.
+
+The signal rule (README, "Exit statuses"): Ctrl-C (SIGINT) exits 130, SIGTERM 143, with one line on stderr
+and no traceback, whenever the signal comes:
+
+* while the command's modules load (before ``orchestrator.cli.main`` runs):
+  ``comanip: interrupted by SIGTERM (nothing written)``;
+* while the command runs: the command's own handling (``orchestrator.cli.main``, ``orchestrator.cli.stops``);
+* after the command has finished: nothing changes, the exit status is the command's (both signals are
+  ignored from then on).
+
+Only the interpreter's own start-up, before this module runs, is outside it: there SIGTERM ends the process
+by its default action (nothing written yet) and SIGINT gives Python's own KeyboardInterrupt message.  This
+module imports nothing but the standard library's ``signal`` and ``sys`` before it installs its handlers.
+"""
+
+import signal
+import sys
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class _Stop(KeyboardInterrupt):
+    def __init__(self, signum):
+        super().__init__("interrupted")
+        self.signum = signum
+
+
+def _stop(signum, frame):
+    raise _Stop(signum)
+
+
+def main():
+    """Run ``comanip`` with ``sys.argv``; returns its exit status."""
+    for signum in SIGNALS:
+        signal.signal(signum, _stop)
+    status = None
+    try:
+        try:
+            from comanip.orchestrator.cli import main as command
+
+            status = command(sys.argv[1:])
+        finally:
+            for signum in SIGNALS:  # done (or stopped): a later signal changes nothing
+                signal.signal(signum, signal.SIG_IGN)
+    except KeyboardInterrupt as stop:  # came before the command handles signals, or after it returned
+        if status is None:
+            signum = getattr(stop, "signum", signal.SIGINT)
+            print(f"comanip: interrupted by {signal.Signals(signum).name} (nothing written)", file=sys.stderr)
+            status = 128 + signum
+    return status

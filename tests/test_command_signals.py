@@ -1,0 +1,77 @@
+"""The signal rule of the ``comanip`` process (comanip/command.py, README "Exit statuses") at the moments a run's
+own handling does not cover: while the command's modules load and while its command line is parsed.
+
+Each case is a ``comanip`` process that sends itself the signal at that moment (an import hook, a parser
+hook), so the moment is exact; benchmarks/signal_stress.py sends signals at random moments instead.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = """
+import builtins, os, signal, sys
+import comanip.command, comanip.orchestrator.errors  # noqa: F401 (loaded before the hook)
+
+def send():
+    os.kill(os.getpid(), signal.{sig})
+    for _ in range(10 ** 6):  # the handler runs at the next bytecode boundary
+        pass
+
+if "{moment}" == "import":
+    real = builtins.__import__
+    def hook(name, *args, **kwargs):
+        if name == "comanip.orchestrator.cli":
+            send()
+        return real(name, *args, **kwargs)
+    builtins.__import__ = hook
+else:
+    import comanip.orchestrator.cli as cli
+    real_build = cli.build_parser
+    def build():
+        parser = real_build()
+        send()
+        return parser
+    cli.build_parser = build
+sys.argv = ["comanip", "run", "--mode", "es", "--stop-time", "0.01", "--out", sys.argv[1]]
+sys.exit(comanip.command.main())
+"""
+
+
+@pytest.mark.parametrize("moment", ["import", "parse"])
+@pytest.mark.parametrize("sig, status", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_before_the_run_begins_is_one_line_and_nothing_written(tmp_path, moment, sig, status):
+    out = tmp_path / "res"
+    proc = subprocess.run([sys.executable, "-c", SCRIPT.format(sig=sig, moment=moment), str(out)],
+                          capture_output=True, text=True, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == status, proc.stderr
+    assert len(lines) == 1 and f"interrupted by {sig} (nothing written)" in lines[0], proc.stderr
+    assert not out.exists()
+
+
+def test_a_signal_after_the_command_has_finished_changes_nothing():
+    """The command returned its status: a signal now neither kills the process nor prints anything."""
+    script = (
+        "import os, signal, sys\n"
+        "import comanip.command, comanip.orchestrator.cli as cli\n"
+        "cli.main = lambda argv: 7\n"
+        "status = comanip.command.main()\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "os.kill(os.getpid(), signal.SIGINT)\n"
+        "for _ in range(10 ** 6):\n"
+        "    pass\n"
+        "sys.exit(status)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert (proc.returncode, proc.stderr) == (7, "")
+
+
+def test_signals_at_random_moments_of_a_run_end_cleanly(tmp_path):
+    """A few rounds of benchmarks/signal_stress.py (which judges each outcome): all clean."""
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "signal_stress.py"
+    proc = subprocess.run([sys.executable, str(script), "--runs", "8", "--load", "1", "--stop-time", "0.5",
+                           "--seed", "3"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0 and "clean: 8 of 8" in proc.stdout, proc.stdout + proc.stderr
