@@ -156,7 +156,8 @@ def test_target_killed_mid_run_stops_within_the_timeout_with_a_partial_result(hi
     got = Result.from_csv(partial)
     assert len(got) == k + 1 and got.time[-1] == pytest.approx(k * 1e-4)
     ref = Result.from_csv(hil_reference / "es.csv")
-    _assert_identical(got, ref, rows=min(k, len(ref)))  # every completed step, bit for bit
+    # every completed step, bit for bit; not the reference's last row (a run's end: the Human's output held)
+    _assert_identical(got, ref, rows=min(k, len(ref) - 1))
 
 
 def _junk_sender(port, session, stop, sent):
