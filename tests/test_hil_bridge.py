@@ -81,7 +81,7 @@ def test_only_the_bridge_carries_the_wire_protocol(fmus):
     for name, path in fmus.items():
         assert any(f.startswith("hil_link/") for f in _carried(path)) == (name == "ComanipBridge"), name
     assert {f for f in _carried(fmus["ComanipBridge"]) if not f.startswith("hil_link/")} == {
-        "__init__.py", "controller/interface.py", "plant/faults.py"}
+        "__init__.py", "controller/interface.py", "plant/faults.py", "plant/time_grid.py"}
 
 
 def test_hil_ssp_is_generated_and_swaps_only_the_controller(fmus, tmp_path):
@@ -263,7 +263,7 @@ def test_real_time_run_reports_overruns_in_metrics(target, tmp_path):
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())["es"]
     assert isinstance(metrics["overruns"], int) and 0 <= metrics["overruns"] <= metrics["steps"] == 1000
-    assert metrics["wall_time_s"] >= 0.1  # paced: never ahead of wall time
+    assert metrics["wall_time_s"] >= 999 * 1e-4  # paced: step k starts at its deadline k h, never earlier
 
 
 def test_the_controller_parameters_are_not_the_bridges():
