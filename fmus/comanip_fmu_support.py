@@ -115,16 +115,6 @@ class IntegerWithRange(Integer):
         return node
 
 
-# A host's communication step within this relative distance of a whole number of the FMU's step h
-# is that number of steps: hosts that count time as t_k = t0 + k h pass t_{k+1} - t_k, which
-# differs from h in the last bits (1e-12 h at t = 0.5 s).  A communication point within TIME_RTOL h
-# of t_start + k h is t_k (hosts that add up h stay within it for more than 10^6 steps).  A step whose
-# end, like its start, is a communication point within TIME_RTOL h is accepted too (a host that adds up
-# h and clips its last step at its stop time: OMSimulator), and one that ends at the point it starts
-# from (shorter than 2 TIME_RTOL h: the clipped sliver) does nothing (docs/design.md, "Time grid").
-STEP_RTOL = 1e-9
-TIME_RTOL = 1e-6
-MAX_STEPS_PER_CALL = 1_000_000
 _INF = float("inf")  # a communication step of more fixed steps than this is refused
 
 
@@ -168,8 +158,8 @@ class StepClock:
         if not abs(t - want) <= TIME_RTOL * h:
             return 0, (f"communication point t = {t!r} s is not the next one, t_start + k h = {want!r} s "
                        f"(k = {self.k}; steps must follow each other)")
-        n = int(round(step / h))
-        if n >= 1 and abs(step - n * h) <= STEP_RTOL * n * h:
+        n = time_grid.steps_in(step, h)
+        if n is not None:
             return n, None
         n = int(round((t + step - self.t_start) / h)) - self.k  # the communication point the step ends at
         if n >= 0 and abs(t + step - (self.t_start + (self.k + n) * h)) <= TIME_RTOL * h:
@@ -239,15 +229,17 @@ def load_module(name, path):
     return module
 
 
-def _faults():
-    """The FMU's own copy of comanip.plant.faults (the log category of each kind of fault), or the installed one."""
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), PRIVATE, "comanip", "plant", "faults.py")
+def _plant_module(name):
+    """The FMU's own copy of the stdlib-only module comanip.plant.<name>, or the installed one (a checkout)."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), PRIVATE, "comanip", "plant", f"{name}.py")
     if os.path.exists(path):
-        return load_module(f"{__name__}_faults", path)
-    return importlib.import_module("comanip.plant.faults")
+        return load_module(f"{__name__}_{name}", path)
+    return importlib.import_module(f"comanip.plant.{name}")
 
 
-faults = _faults()
+faults = _plant_module("faults")  # the log category of each kind of fault
+time_grid = _plant_module("time_grid")  # the tolerances of the time grid
+STEP_RTOL, TIME_RTOL, MAX_STEPS_PER_CALL = time_grid.STEP_RTOL, time_grid.TIME_RTOL, time_grid.MAX_STEPS_PER_CALL
 
 
 def fault_of_exception(exc):

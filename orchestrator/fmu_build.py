@@ -74,7 +74,8 @@ FMU_SPECS = {
     # the HIL bridge: the controller's face (its interface table), the controller on an external target
     # (hil_link: comanip v1 or DCP); the remote controller's state cannot be saved and restored
     "ComanipBridge": FmuSpec("ComanipBridge", "comanip_bridge.py",
-                             ("hil_link", "controller/interface.py", "plant/faults.py"), False, False),
+                             ("hil_link", "controller/interface.py", "plant/faults.py", "plant/time_grid.py"),
+                             False, False),
 }
 
 SUPPORT = "comanip_fmu_support.py"

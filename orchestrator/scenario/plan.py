@@ -23,6 +23,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ...plant.time_grid import MAX_STEPS_PER_CALL, STEP_RTOL, TIME_RTOL, points_in, steps_in
 from ..errors import UserError
 from .values import FMU_DEFAULT, Setting, check_value, parse_assignment, start_value
 
@@ -37,13 +38,10 @@ MAX_STEPS = 10**9  # macro steps in one run (10^5 steps take ~2 s here)
 # The result table (float64, rows x columns) is held in memory during the run: at most a quarter of the
 # machine's memory and at most this (the paper scenario's 19 columns: 28 million rows, 2,800 s at every step).
 MAX_TABLE_BYTES = 4 * 2**30
-# A run within TIME_RTOL steps of a whole number of steps is that number (the master counts steps, not time).
-TIME_RTOL = 1e-6
-# The controller takes a macro step of n of its h within STEP_RTOL (comanip_fmu_support.StepClock's rule).
-STEP_RTOL = 1e-9
-# ... and at most this many of its steps per macro step (comanip_fmu_support.MAX_STEPS_PER_CALL): a sampler's
-# h lies in [step / MAX_SAMPLES_PER_STEP, step] and divides the step.
-MAX_SAMPLES_PER_STEP = 1_000_000
+# The time grid's tolerances and the most fixed steps in one communication step: one rule for the FMUs and
+# for these checks (plant/time_grid.py): a stop time within TIME_RTOL h of a whole number of steps is that
+# number; a sampler's h lies in [step / MAX_SAMPLES_PER_STEP, step] and divides the step within STEP_RTOL.
+MAX_SAMPLES_PER_STEP = MAX_STEPS_PER_CALL
 
 
 @dataclass
@@ -159,9 +157,8 @@ def check_request(request):
 
 
 def whole_steps(span, h):
-    """n if ``span`` is a whole number n >= 1 of ``h`` (within TIME_RTOL steps), else None."""
-    n = round(span / h)
-    return n if n >= 1 and abs(span - n * h) <= TIME_RTOL * h else None
+    """n if ``span`` [s] is a whole number n >= 1 of ``h`` [s] (within TIME_RTOL steps), else None."""
+    return points_in(span, h)
 
 
 def experiment(system, shown, stop_time=None, step=None, stop_option="--stop-time", step_option="--step"):
@@ -354,8 +351,8 @@ def _sampling_step(settings, fmus, step, step_given, shown, step_option="--step"
             raise UserError(f"{s.source}: {key} = {h:g} s: at most {MAX_SAMPLES_PER_STEP:.0e} samples per macro "
                             f"step of {step:g} s, so h >= {step / MAX_SAMPLES_PER_STEP:g} s (leave {key} unset to "
                             f"have it follow {step_option})")
-        n = round(step / h)
-        if n < 1 or abs(step - n * h) > STEP_RTOL * n * h:
+        n = steps_in(step, h)
+        if n is None:
             step_from = f"{step_option} {step:g}" if step_given else f"the macro step {step:g} s of {shown}"
             raise UserError(f"{s.source}: {key} = {h:g} s does not divide {step_from}: the controller takes only "
                             f"whole multiples of its h (leave {key} unset to have it follow {step_option})")
