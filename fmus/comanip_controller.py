@@ -33,10 +33,12 @@ def _support():
 support = _support()
 plant, controller = support.load_private(__file__, "plant", "controller")
 
-Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
+# the FMU's FMI face, pythonfmu's Fmi2Slave or pythonfmu3's Fmi3Slave under comanip's rules (by the FMU's FMI
+# version: comanip_fmu_support.FMI_VERSION); pythonfmu3 finds the model class by "class <Name>(Fmi3Slave):"
+Fmi3Slave = support.ComanipSlave
 
 
-class ComanipController(Fmi2Slave):
+class ComanipController(Fmi3Slave):
     description = "Force-sensorless estimate/scale co-manipulation controller (cyclic estimation and amplification)"
     PARAMETERS = controller.parameters.CONTROLLER_PARAMETERS
     RANGES = controller.parameters.CONTROLLER_RANGES
@@ -54,6 +56,9 @@ class ComanipController(Fmi2Slave):
 
     def fixed_step(self):
         return self.core.params.h  # the controller samples at its parameter h
+
+    def declared_fixed_step(self):
+        return self.PARAMETERS["h"][0]  # FMI 3.0's fixedInternalStepSize: the default of h [s]
 
     def step(self, current_time, step_size):
         core = self.core

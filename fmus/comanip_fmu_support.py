@@ -23,6 +23,15 @@ entry taken off again (``forget_resources_path``).
 * ``declare``: registers a variable with its unit and description; pythonfmu
   has no unit attribute, so ``RealWithUnit`` writes it and
   ``add_unit_definitions`` adds the FMI 2.0 ``UnitDefinitions`` they need.
+
+FMI 2.0 or 3.0.  The same module and the same slave scripts make both: an FMU built for
+FMI 3.0 (``comanip build --fmi 3``) says so in its build stamp (``comanip_build.json``:
+``"fmi": 3``) and this module then stands on pythonfmu3 instead of pythonfmu.  What differs
+is only the FMI-facing layer, gathered here: the pythonfmu classes (``Real`` is pythonfmu3's
+``Float64``, ``Integer`` its ``Int32``), the names of the calls in messages (``FMI``:
+"fmi2"/"fmi3"), the modelDescription's details (``declare_dependencies``, ``fixed_internal_step``)
+and how a failed doStep is answered (``ComanipSlave.do_step``).  Every rule (StepClock, the
+refusals, the parameter checks of the models) is the same code for both.
 """
 
 import copy
@@ -35,18 +44,47 @@ import sys
 import threading
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import (
-    Boolean,
-    DefaultExperiment,
-    Fmi2Causality,
-    Fmi2Initial,
-    Fmi2Slave,
-    Fmi2Variability,
-    Integer,
-    Real,
-    String,
-)
-from pythonfmu.enums import Fmi2Status
+
+def _fmi_version():
+    """3 if this copy is inside an FMI 3.0 FMU (its build stamp beside it says ``"fmi": 3``), else 2."""
+    import json
+
+    try:
+        with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "comanip_build.json"), "rb") as fh:
+            return int(json.loads(fh.read()).get("fmi", 2))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return 2  # the source tree, or an FMU built before FMI 3.0 was known: FMI 2.0
+
+
+FMI_VERSION = _fmi_version()
+FMI = f"fmi{FMI_VERSION}"  # the prefix of the FMI calls, for messages
+if FMI_VERSION == 3:
+    from pythonfmu3 import Boolean, DefaultExperiment, String
+    from pythonfmu3 import Float64 as Real
+    from pythonfmu3 import Fmi3Causality as Fmi2Causality
+    from pythonfmu3 import Fmi3Initial as Fmi2Initial
+    from pythonfmu3 import Fmi3Slave as Fmi2Slave
+    from pythonfmu3 import Fmi3Variability as Fmi2Variability
+    from pythonfmu3 import Int32 as Integer
+    from pythonfmu3.enums import Fmi3Status as Fmi2Status
+    from pythonfmu3.fmi3slave import Fmi3StepResult
+
+    REAL, INTEGER = "Float64", "Int32"  # the FMI type names, for messages and the modelDescription
+else:
+    from pythonfmu import (
+        Boolean,
+        DefaultExperiment,
+        Fmi2Causality,
+        Fmi2Initial,
+        Fmi2Slave,
+        Fmi2Variability,
+        Integer,
+        Real,
+        String,
+    )
+    from pythonfmu.enums import Fmi2Status
+
+    REAL, INTEGER = "Real", "Integer"
 
 __all__ = ["ComanipSlave", "StepClock", "MAX_STEPS_PER_CALL", "PRIVATE", "load_private", "load_module", "once",
            "model_class", "forget_module", "forget_resources_path", "declare", "add_unit_definitions",
@@ -94,7 +132,7 @@ class RealWithUnit(Real):
 
     def to_xml(self):
         node = super().to_xml()
-        real = node.find("Real")
+        real = node.find("Real") if FMI_VERSION == 2 else node  # FMI 3.0: <Float64 .../> itself
         real.set("unit", self.unit)
         if self.start is not None:  # pythonfmu writes 16 digits, which is not always the same double
             real.set("start", repr(float(self.start)))
@@ -111,7 +149,7 @@ class IntegerWithRange(Integer):
 
     def to_xml(self):
         node = super().to_xml()
-        _set_range(node.find("Integer"), self.bounds, int)
+        _set_range(node.find("Integer") if FMI_VERSION == 2 else node, self.bounds, int)
         return node
 
 
@@ -207,6 +245,8 @@ def declare_dependencies(root, slave):
     inputs it depends on within a step (default: none); the attribute lists their 1-based indices in
     ModelVariables, and ``dependenciesKind`` says "dependent" for each.
     """
+    if FMI_VERSION == 3:
+        return _declare_dependencies_fmi3(root, slave)
     index = {v.name: i + 1 for i, v in enumerate(slave.vars.values())}
     names = {i: name for name, i in index.items()}
     outputs = root.find("ModelStructure/Outputs")
@@ -215,6 +255,26 @@ def declare_dependencies(root, slave):
         unknown.set("dependencies", " ".join(str(index[name]) for name in on))
         if on:
             unknown.set("dependenciesKind", " ".join("dependent" for _ in on))
+    return root
+
+
+def _declare_dependencies_fmi3(root, slave):
+    """FMI 3.0's form of ``declare_dependencies``: ``<Output valueReference=...>`` elements whose ``dependencies``
+    list value references (section 2.4.8); an empty list: the output depends on no input within a step."""
+    vr_of = {v.name: v.value_reference for v in slave.vars.values()}
+    name_of = {vr: name for name, vr in vr_of.items()}
+    for unknown in root.findall("ModelStructure/Output"):
+        on = slave.DEPENDENCIES.get(name_of[int(unknown.get("valueReference"))], ())
+        unknown.set("dependencies", " ".join(str(vr_of[name]) for name in on))
+        if on:
+            unknown.set("dependenciesKind", " ".join("dependent" for _ in on))
+    return root
+
+
+def fixed_internal_step(root, h):
+    """FMI 3.0: write ``fixedInternalStepSize`` = ``h`` [s] on CoSimulation (the step the FMU computes with)."""
+    if FMI_VERSION == 3 and h is not None:
+        root.find("CoSimulation").set("fixedInternalStepSize", repr(float(h)))
     return root
 
 
@@ -431,11 +491,24 @@ def register_for_shim(slave):
     threads at the same time do not mix).  All FMUs in a process share one interpreter, so the
     registry is one module in sys.modules, whatever copy of this file each FMU loaded.
     """
+    registry = _shim_registry()
+    registry.slaves[threading.get_ident()] = slave
+
+
+def _shim_registry():
     registry = sys.modules.get(SHIM_REGISTRY)
     if registry is None:
         registry = sys.modules.setdefault(SHIM_REGISTRY, type(sys)(SHIM_REGISTRY))
         registry.slaves = {}
-    registry.slaves[threading.get_ident()] = slave
+    if not hasattr(registry, "start_times"):  # (a registry made by a copy of this module from before FMI 3.0)
+        registry.start_times = {}
+    return registry
+
+
+def take_start_time():
+    """FMI 3.0: the start time [s] comanip's FMI 3.0 shim (fmus/native/fmi3_shim.c) left for this thread's
+    fmi3EnterInitializationMode (pythonfmu3 drops it), or None without the shim (then t_start stays 0)."""
+    return _shim_registry().start_times.pop(threading.get_ident(), None)
 
 
 _CAUSALITY = {
@@ -510,7 +583,7 @@ def _set_plan(slave, vrs):
     names, setters, fixed, refusal = [], {}, [], None
     for vr in vrs:
         var = slave.vars.get(vr)
-        problem = setting_refusal(var, vr, Real, "Real")
+        problem = setting_refusal(var, vr, Real, REAL)
         if problem is not None:
             refusal = refusal or problem
             names.append(None)
@@ -532,11 +605,11 @@ def setting_refusal(var, vr, cls, type_name):
     Whether a fixed parameter may be set depends on the FMU's state: ``late_refusal``.
     """
     if var is None:
-        return f"fmi2Set{type_name}: no variable has valueReference {vr}; nothing was set"
+        return f"{FMI}Set{type_name}: no variable has valueReference {vr}; nothing was set"
     if not isinstance(var, cls) or var.setter is None:
-        return f"fmi2Set{type_name}: {var.name} (valueReference {vr}) is not a settable {type_name}; nothing was set"
+        return f"{FMI}Set{type_name}: {var.name} (valueReference {vr}) is not a settable {type_name}; nothing was set"
     if var.causality not in (Fmi2Causality.input, Fmi2Causality.parameter):
-        return (f"fmi2Set{type_name}: {var.name} has causality {var.causality.name}: a host can set only inputs "
+        return (f"{FMI}Set{type_name}: {var.name} has causality {var.causality.name}: a host can set only inputs "
                 f"and parameters; nothing was set")
     return None
 
@@ -545,14 +618,15 @@ def late_refusal(slave, name, type_name):
     """The refusal of setting the fixed parameter ``name`` once initialisation has ended, or None before."""
     if slave.fmi_phase not in (STEPPING, TERMINATED):
         return None
-    return (f"fmi2Set{type_name}: {name} is a fixed parameter: it can be set only before "
-            f"fmi2ExitInitializationMode (FMI 2.0), and keeps its value {getattr(slave, name)!r}; nothing was set")
+    return (f"{FMI}Set{type_name}: {name} is a fixed parameter: it can be set only before "
+            f"{FMI}ExitInitializationMode (FMI {FMI_VERSION}.0), and keeps its value {getattr(slave, name)!r}; "
+            "nothing was set")
 
 
 def _set_slow(slave, names, slow, values):
     setters, fixed, refusal = slow
     if refusal is None and fixed:
-        refusal = late_refusal(slave, fixed[0], "Real")
+        refusal = late_refusal(slave, fixed[0], REAL)
     if refusal is not None:
         slave.error(refusal)
         return
@@ -588,6 +662,8 @@ def fast_set_real(slave, vrs, values):
         return
     _set_slow(slave, names, slow, values)
 
+
+_STATE = "state" if FMI_VERSION == 2 else "State"  # fmi2SetFMUstate, fmi3SetFMUState
 
 # The FMU's state as far as the setters and doStep care (FMI 2.0 co-simulation state machine).
 INSTANTIATED, INITIALISING, STEPPING, TERMINATED = "instantiated", "initialisation mode", "stepping", "terminated"
@@ -653,8 +729,17 @@ class ComanipSlave(Fmi2Slave):
         self.init_error = None
         self.changed = False  # a tunable parameter was set since the last step
         self._fast = None  # the shim's direct path (fmi_fast_path)
+        if FMI_VERSION == 3:  # FMI 3.0 wants its independent variable declared: last, so the others keep their vrs
+            self.register_variable(RealWithUnit(
+                "time", "s", causality=Fmi2Causality.independent, variability=Fmi2Variability.continuous,
+                description="simulation time: the communication point the FMU is at"))
         register_for_shim(self)
         self.fmi_phase = INSTANTIATED
+
+    def current_time(self):
+        """The communication point [s] the FMU is at: where its last step ended, t_start before the first."""
+        clock = self.clock
+        return self.t_start if clock is None else clock.t_next
 
     get_real = fast_get_real
     set_real = fast_set_real
@@ -728,6 +813,10 @@ class ComanipSlave(Fmi2Slave):
 
     def enter_initialization_mode(self):
         self.fmi_phase = INITIALISING
+        if FMI_VERSION == 3:  # FMI 3.0 has no fmi3SetupExperiment: the start time comes with this call
+            start = take_start_time()
+            if start is not None:
+                self.t_start = start
 
     def terminate(self):
         self._mark_terminated()
@@ -749,7 +838,7 @@ class ComanipSlave(Fmi2Slave):
             var.setter(value)
 
     def set_integer(self, vrs, values):
-        self._checked_set(vrs, values, Integer, "Integer")
+        self._checked_set(vrs, values, Integer, INTEGER)
 
     def set_boolean(self, vrs, values):
         self._checked_set(vrs, values, Boolean, "Boolean")
@@ -758,7 +847,12 @@ class ComanipSlave(Fmi2Slave):
         self._checked_set(vrs, values, String, "String")
 
     def to_xml(self, model_options=None):
-        return declare_dependencies(add_unit_definitions(super().to_xml(model_options or {}), self), self)
+        root = declare_dependencies(add_unit_definitions(super().to_xml(model_options or {}), self), self)
+        return fixed_internal_step(root, self.declared_fixed_step())
+
+    def declared_fixed_step(self):
+        """The step h [s] the FMU computes with by default (FMI 3.0's fixedInternalStepSize), or None."""
+        return None
 
     def _tunable_setter(self, name):
         def set_value(value):
@@ -814,14 +908,14 @@ class ComanipSlave(Fmi2Slave):
             self.error(f"not initialised: {self.init_error}")
             return False
         if self.failed is not None:
-            self.error(f"failed earlier and cannot go on (fmi2Reset, or fmi2SetFMUstate to a state before): "
+            self.error(f"failed earlier and cannot go on ({FMI}Reset, or {FMI}SetFMU{_STATE} to a state before): "
                        f"{self.failed}")
             return False
         clock = self.clock
         if clock is None:
-            self.error("fmi2DoStep after fmi2Terminate (fmi2Reset first, to run again)"
+            self.error(f"{FMI}DoStep after {FMI}Terminate ({FMI}Reset first, to run again)"
                        if self.fmi_phase == TERMINATED else
-                       "fmi2DoStep before initialisation (fmi2ExitInitializationMode)")
+                       f"{FMI}DoStep before initialisation ({FMI}ExitInitializationMode)")
             return False
         n, refusal = clock.check(current_time, step_size)
         if refusal is not None:
@@ -885,3 +979,18 @@ class ComanipSlave(Fmi2Slave):
         self.clock = copy.deepcopy(state["clock"])
         self.failed = state["failed"]
         self.changed = False
+
+
+if FMI_VERSION == 3:  # pythonfmu3's names of the same calls, and its answer to a failed doStep
+    _STEP_FAILED = Fmi3StepResult(status=Fmi2Status.error)  # pythonfmu3 would make a bare False fmi3Discard
+    _do_step_rules = ComanipSlave.do_step
+
+    def _do_step_fmi3(self, current_time, step_size):
+        return _do_step_rules(self, current_time, step_size) or _STEP_FAILED
+
+    _do_step_fmi3.__doc__ = _do_step_rules.__doc__
+    ComanipSlave.do_step = _do_step_fmi3
+    ComanipSlave.get_float64 = fast_get_real
+    ComanipSlave.set_float64 = fast_set_real
+    ComanipSlave.set_int32 = ComanipSlave.set_integer
+    ComanipSlave.time = property(ComanipSlave.current_time)  # the independent variable, read like any other

@@ -33,10 +33,12 @@ def _support():
 support = _support()
 (plant,) = support.load_private(__file__, "plant")
 
-Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
+# the FMU's FMI face, pythonfmu's Fmi2Slave or pythonfmu3's Fmi3Slave under comanip's rules (by the FMU's FMI
+# version: comanip_fmu_support.FMI_VERSION); pythonfmu3 finds the model class by "class <Name>(Fmi3Slave):"
+Fmi3Slave = support.ComanipSlave
 
 
-class ComanipHuman(Fmi2Slave):
+class ComanipHuman(Fmi3Slave):
     description = "Human operator: lead-lag position controller with force saturation and a minimum-jerk goal"
     PARAMETERS = plant.parameters.HUMAN_PARAMETERS
     RANGES = plant.parameters.HUMAN_RANGES

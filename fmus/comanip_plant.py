@@ -32,10 +32,12 @@ def _support():
 support = _support()
 (plant,) = support.load_private(__file__, "plant")
 
-Fmi2Slave = support.ComanipSlave  # pythonfmu finds the model class by "class <Name>(Fmi2Slave):"
+# the FMU's FMI face, pythonfmu's Fmi2Slave or pythonfmu3's Fmi3Slave under comanip's rules (by the FMU's FMI
+# version: comanip_fmu_support.FMI_VERSION); pythonfmu3 finds the model class by "class <Name>(Fmi3Slave):"
+Fmi3Slave = support.ComanipSlave
 
 
-class ComanipPlant(Fmi2Slave):
+class ComanipPlant(Fmi3Slave):
     description = "Two-link planar arm with a point load of unknown, time-varying mass (co-manipulation plant)"
     PARAMETERS = plant.parameters.PLANT_PARAMETERS
     RANGES = plant.parameters.PLANT_RANGES

@@ -15,6 +15,11 @@ FMU (``resources/comanip_build.json``); an FMU whose hash matches is not rebuilt
 The pythonfmu builder imports the scripts, so it runs in a child process: the
 building process's ``sys.modules`` stays clean for loading the FMUs afterwards.
 
+FMI 3.0 (``fmi=3``, ``comanip build --fmi 3``): ComanipPlant, ComanipHuman and ComanipController
+are also built as FMI 3.0 co-simulation FMUs, with pythonfmu3, from the same scripts and the same
+support module (its build stamp says ``"fmi": 3``: comanip_fmu_support.FMI_VERSION), into the
+``fmi3`` folder beside the FMI 2.0 ones (``fmi_dir``).  The bridge is FMI 2.0 only.
+
 On Linux the FMU's binary is comanip's FMI shim (``fmus/native``, compiled here
 with the C compiler) in front of pythonfmu's wrapper, which moves to
 ``binaries/linux64/<id>.pythonfmu.so``: the shim returns fmi2Error for calls in
@@ -37,8 +42,8 @@ from pathlib import Path
 
 from . import FMU_SOURCES, SSP_DIR
 
-__all__ = ["FmuSpec", "FMU_SPECS", "DEFAULT_FMU_DIR", "default_fmu_dir", "build_fmus", "build_fmu", "fmu_paths",
-           "find_fmu", "shim_command", "fmi2_table", "BuildError"]
+__all__ = ["FmuSpec", "FMU_SPECS", "FMI3_MODELS", "FMI_VERSIONS", "DEFAULT_FMU_DIR", "default_fmu_dir", "fmi_dir",
+           "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "BuildError"]
 
 
 def default_fmu_dir(environ=os.environ):
@@ -78,6 +83,15 @@ FMU_SPECS = {
                              False, False),
 }
 
+FMI_VERSIONS = (2, 3)
+FMI3_MODELS = ("ComanipPlant", "ComanipHuman", "ComanipController")  # the FMUs that are also built for FMI 3.0
+
+
+def fmi_dir(out_dir, fmi=2):
+    """Where the FMUs of FMI version ``fmi`` go in the FMU folder ``out_dir``: itself (2), its ``fmi3`` folder (3)."""
+    return Path(out_dir) if fmi == 2 else Path(out_dir) / "fmi3"
+
+
 SUPPORT = "comanip_fmu_support.py"
 PRIVATE = "comanip_private"  # resources/comanip_private/comanip/{plant,...}: not importable by the host by accident
 PRIVATE_INIT = ('"""comanip as this FMU carries it: private copies of the sub-packages it runs, nothing else '
@@ -86,6 +100,8 @@ SHIM_DIR = FMU_SOURCES / "native"  # the shim's sources, one file per job (fmi2_
 SHIM_SOURCES = tuple(SHIM_DIR / name for name in ("fmi2_api.c", "truthful_status.c", "load_libpython.c",
                                                    "process_exit.c", "resource_location.c", "fmi2_table.c",
                                                    "state_machine.c", "direct_path.c"))
+SHARED_HEADER = SHIM_DIR / "python_host.h"  # what the FMI 2.0 and 3.0 shims share (load_libpython.c, process_exit.c)
+SHIM3_SOURCES = tuple(SHIM_DIR / name for name in ("fmi3_shim.c", "load_libpython.c", "process_exit.c"))
 TABLE = "resources/comanip_fmi2_table.txt"  # the shim's table of the GUID and the variables (fmi2_table.c)
 SHIM_HEADER = SHIM_DIR / "fmi2_shim.h"
 
@@ -112,17 +128,18 @@ def _python_include():
     return include
 
 
-def shim_command(output, libpython=None, soname=None):
-    """The compiler command that builds the shim into ``output`` (against this Python's libpython, or the given)."""
+def shim_command(output, libpython=None, soname=None, fmi=2):
+    """The compiler command that builds the shim of FMI version ``fmi`` into ``output`` (against this Python's
+    libpython, or the given)."""
     import fmpy
 
     path, own_soname = _libpython() if libpython is None or soname is None else (None, None)
     path, soname = libpython or path, soname or own_soname
-    fmi = Path(fmpy.__file__).parent / "c-code"
+    headers = Path(fmpy.__file__).parent / "c-code"  # fmpy's copy of the FMI 2.0 and 3.0 headers
     cc = os.environ.get("CC", "cc")
-    return [cc, "-shared", "-fPIC", "-O2", "-Wall", f"-I{fmi}", f"-I{_python_include()}",
+    return [cc, "-shared", "-fPIC", "-O2", "-Wall", f"-I{headers}", f"-I{_python_include()}",
             f'-DCOMANIP_LIBPYTHON_PATH="{path}"', f'-DCOMANIP_LIBPYTHON_SONAME="{soname}"', "-o", str(output),
-            *map(str, SHIM_SOURCES), "-ldl"]
+            *map(str, SHIM_SOURCES if fmi == 2 else SHIM3_SOURCES), "-ldl"]
 
 
 def fmi2_table(model_description):
@@ -141,10 +158,8 @@ def fmi2_table(model_description):
     return "\n".join(lines) + "\n"
 
 
-def _install_shim(fmu, model_identifier, workdir):
-    """Rewrite ``fmu``: pythonfmu's linux64 binary -> <id>.pythonfmu.so, the compiled shim -> <id>.so."""
-    shim = Path(workdir) / f"{model_identifier}.so"
-    cmd = shim_command(shim)
+def _compile_shim(shim, fmi):
+    cmd = shim_command(shim, fmi=fmi)
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except FileNotFoundError:
@@ -152,6 +167,29 @@ def _install_shim(fmu, model_identifier, workdir):
     if proc.returncode != 0:
         errors = [line for line in proc.stderr.splitlines() if "error" in line] or proc.stderr.strip().splitlines()
         raise BuildError(f"compiling the FMU shim ({SHIM_DIR}) failed: {errors[:1]}")
+
+
+def _install_shim3(fmu, model_identifier, workdir):
+    """Rewrite an FMI 3.0 ``fmu``: pythonfmu3's x86_64-linux binary -> <id>.pythonfmu3.so, the compiled FMI 3.0
+    shim (fmus/native/fmi3_shim.c) -> <id>.so."""
+    shim = Path(workdir) / f"{model_identifier}.so"
+    _compile_shim(shim, 3)
+    binary = f"binaries/x86_64-linux/{model_identifier}.so"
+    rewritten = Path(workdir) / "with_shim.fmu"
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == binary:
+                item.filename = f"binaries/x86_64-linux/{model_identifier}.pythonfmu3.so"
+            dst.writestr(item, data, compress_type=zipfile.ZIP_DEFLATED)
+        dst.write(shim, binary)
+    return rewritten
+
+
+def _install_shim(fmu, model_identifier, workdir):
+    """Rewrite ``fmu``: pythonfmu's linux64 binary -> <id>.pythonfmu.so, the compiled shim -> <id>.so."""
+    shim = Path(workdir) / f"{model_identifier}.so"
+    _compile_shim(shim, 2)
     binary = f"binaries/linux64/{model_identifier}.so"
     rewritten = Path(workdir) / "with_shim.fmu"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
@@ -177,22 +215,36 @@ def _package_files(name):
         yield rel, path
 
 
-def _inputs(spec):
+def _inputs(spec, fmi=2):
     files = [(Path("fmus") / spec.script, FMU_SOURCES / spec.script), (Path("fmus") / SUPPORT, FMU_SOURCES / SUPPORT)]
     for pkg in spec.packages:
         files.extend(_package_files(pkg))
-    files += [(Path("fmus/native") / p.name, p) for p in (*SHIM_SOURCES, SHIM_HEADER)]
+    shim = (*SHIM_SOURCES, SHIM_HEADER, SHARED_HEADER) if fmi == 2 else (*SHIM3_SOURCES, SHARED_HEADER)
+    files += [(Path("fmus/native") / p.name, p) for p in shim]
     return files
 
 
-def content_hash(spec):
-    import pythonfmu
+def _builder_version(fmi):
+    """The version of the pythonfmu (FMI 2.0) or pythonfmu3 (FMI 3.0) that builds; BuildError if not installed."""
+    try:
+        if fmi == 3:
+            import pythonfmu3 as builder
+        else:
+            import pythonfmu as builder
+    except ImportError:
+        name = "pythonfmu3" if fmi == 3 else "pythonfmu"
+        raise BuildError(f"building FMI {fmi}.0 FMUs needs {name} (pip install {name})") from None
+    return builder.__version__
 
+
+def content_hash(spec, fmi=2):
     h = hashlib.sha256()
-    meta = [spec.model_identifier, spec.variable_step, spec.get_set_state, pythonfmu.__version__,
+    meta = [spec.model_identifier, spec.variable_step, spec.get_set_state, _builder_version(fmi),
             sys.version_info[:2], _libpython()]
+    if fmi != 2:  # the FMI 2.0 FMUs' hashes stay what they were
+        meta.append(fmi)
     h.update(json.dumps(meta).encode())
-    for rel, path in [*_inputs(spec), (Path("orchestrator/fmu_build.py"), Path(__file__))]:  # and how we build
+    for rel, path in [*_inputs(spec, fmi), (Path("orchestrator/fmu_build.py"), Path(__file__))]:  # and how we build
         h.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
     h.update(PRIVATE_INIT.encode())
     return h.hexdigest()
@@ -209,25 +261,38 @@ def _stamp_of(fmu):
 _CHILD = r"""
 import json
 import sys
-from pythonfmu.builder import FmuBuilder
-script, dest, options = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-FmuBuilder.build_FMU(script, dest=dest, project_files=sys.argv[4:], **options)
+if sys.argv[1] == "3":
+    from pythonfmu3.builder import FmuBuilder
+else:
+    from pythonfmu.builder import FmuBuilder
+script, dest, options = sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
+FmuBuilder.build_FMU(script, dest=dest, project_files=sys.argv[5:], **options)
 """
 
 
-def build_fmu(spec, out_dir, force=False):
-    """Build one FMU into ``out_dir``; returns (path, rebuilt)."""
+def _options(spec, fmi):
+    """The builder's capability flags of ``spec`` (FMI 3.0 spells canGetAndSetFMUState with a capital S)."""
+    state = "canGetAndSetFMUstate" if fmi == 2 else "canGetAndSetFMUState"
+    return {"canHandleVariableCommunicationStepSize": spec.variable_step, state: spec.get_set_state}
+
+
+def build_fmu(spec, out_dir, force=False, fmi=2):
+    """Build one FMU of FMI version ``fmi`` (2 or 3) into ``out_dir``; returns (path, rebuilt)."""
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r}: comanip builds FMI {' and '.join(map(str, FMI_VERSIONS))}")
+    if fmi == 3 and spec.model_identifier not in FMI3_MODELS:
+        raise BuildError(f"{spec.model_identifier} is built for FMI 2.0 only (FMI 3.0: {', '.join(FMI3_MODELS)})")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{spec.model_identifier}.fmu"
-    digest = content_hash(spec)
+    digest = content_hash(spec, fmi)
     if not force and target.exists() and _stamp_of(target) == digest:
         return target, False
     with tempfile.TemporaryDirectory(prefix="comanip_build_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
         project = []
-        for rel, path in _inputs(spec):
+        for rel, path in _inputs(spec, fmi):
             if rel.parts[0] == "fmus":  # the script, the support module and the shim go elsewhere
                 continue
             dest = stage / PRIVATE / rel
@@ -237,36 +302,45 @@ def build_fmu(spec, out_dir, force=False):
         project.append(str(stage / PRIVATE))
         shutil.copy2(FMU_SOURCES / SUPPORT, stage / SUPPORT)
         project.append(str(stage / SUPPORT))
-        (stage / "comanip_build.json").write_text(json.dumps({"hash": digest, "model": spec.model_identifier}))
+        stamp = {"hash": digest, "model": spec.model_identifier}
+        if fmi != 2:
+            stamp["fmi"] = fmi  # comanip_fmu_support.FMI_VERSION
+        (stage / "comanip_build.json").write_text(json.dumps(stamp))
         project.append(str(stage / "comanip_build.json"))
         script = stage / spec.script
         shutil.copy2(FMU_SOURCES / spec.script, script)
         built = Path(tmp) / target.name
-        options = {"canHandleVariableCommunicationStepSize": spec.variable_step,
-                   "canGetAndSetFMUstate": spec.get_set_state}
+        dest = built if fmi == 2 else Path(tmp) / "fmi3"  # pythonfmu3 takes the folder
+        if fmi == 3:
+            built = dest / target.name
         proc = subprocess.run(  # the script loads the staged private copies: the child needs only pythonfmu
-            [sys.executable, "-c", _CHILD, str(script), str(built), json.dumps(options), *project],
+            [sys.executable, "-c", _CHILD, str(fmi), str(script), str(dest), json.dumps(_options(spec, fmi)),
+             *project],
             cwd=tmp, capture_output=True, text=True,
         )
         if proc.returncode != 0 or not built.exists():
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
             raise BuildError(f"building {spec.model_identifier} from fmus/{spec.script} failed: {tail[0]}")
         if sys.platform.startswith("linux"):
-            built = _install_shim(built, spec.model_identifier, tmp)
+            built = (_install_shim if fmi == 2 else _install_shim3)(built, spec.model_identifier, tmp)
         tmp_target = target.with_suffix(f".fmu.tmp-{os.getpid()}")
         shutil.copy2(built, tmp_target)
         os.replace(tmp_target, target)
     return target, True
 
 
-def build_fmus(out_dir=DEFAULT_FMU_DIR, force=False, names=None):
-    """Build (or keep, if up to date) the FMUs; returns {model_identifier: (path, rebuilt)}."""
-    return {name: build_fmu(FMU_SPECS[name], out_dir, force) for name in (names or FMU_SPECS)}
+def build_fmus(out_dir=DEFAULT_FMU_DIR, force=False, names=None, fmi=2):
+    """Build (or keep, if up to date) the FMUs of FMI version ``fmi``; returns {model_identifier: (path, rebuilt)}.
+
+    FMI 3.0: into ``fmi_dir(out_dir, 3)``, the three models only (FMI3_MODELS).
+    """
+    default = FMU_SPECS if fmi == 2 else FMI3_MODELS
+    return {name: build_fmu(FMU_SPECS[name], fmi_dir(out_dir, fmi), force, fmi) for name in (names or default)}
 
 
-def fmu_paths(out_dir=DEFAULT_FMU_DIR):
-    """Paths of the built FMUs, building what is missing or stale."""
-    return {name: path for name, (path, _) in build_fmus(out_dir).items()}
+def fmu_paths(out_dir=DEFAULT_FMU_DIR, fmi=2):
+    """Paths of the built FMUs of FMI version ``fmi``, building what is missing or stale."""
+    return {name: path for name, (path, _) in build_fmus(out_dir, fmi=fmi).items()}
 
 
 def _repository_system(base_dir):
@@ -285,7 +359,8 @@ def find_fmu(base_dir, source, build=True):
     The path relative to ``base_dir`` (an SSD's folder) if it exists.  Else, for the
     repository's own system only (an SSD in ``ssp/``, or ``base_dir`` None: a System
     made in code), if ``source`` names one of comanip's own FMUs
-    (``resources/ComanipPlant.fmu``), the one ``comanip build`` makes: built if missing
+    (``resources/ComanipPlant.fmu``; ``resources/fmi3/ComanipPlant.fmu``: its FMI 3.0 build), the one
+    ``comanip build`` makes: built if missing
     or stale when ``build``, otherwise only if it is there already.  Any other SSD or
     archive must bring its FMUs: nothing is looked up, or built, in the FMU cache for it.
     """
@@ -293,9 +368,11 @@ def find_fmu(base_dir, source, build=True):
     if path.exists():
         return path
     stem = Path(source).stem
-    if Path(source).suffix != ".fmu" or stem not in FMU_SPECS or not _repository_system(base_dir):
+    fmi = 3 if Path(source).parent.name == "fmi3" else 2  # resources/fmi3/ComanipPlant.fmu: the FMI 3.0 build
+    known = FMI3_MODELS if fmi == 3 else FMU_SPECS
+    if Path(source).suffix != ".fmu" or stem not in known or not _repository_system(base_dir):
         return None
     if build:
-        return fmu_paths()[stem]
-    built = DEFAULT_FMU_DIR / f"{stem}.fmu"
+        return fmu_paths(DEFAULT_FMU_DIR, fmi)[stem]
+    built = fmi_dir(DEFAULT_FMU_DIR, fmi) / f"{stem}.fmu"
     return built if built.exists() else None

@@ -33,6 +33,7 @@
 #include <stddef.h>
 
 #include "fmi2Functions.h"
+#include "python_host.h"
 
 typedef struct Fast Fast;
 typedef struct Table Table;
@@ -66,14 +67,7 @@ fmi2Status shim_refuse(Shim *s, const char *category, const char *format, ...)
 void host_refuse(const fmi2CallbackFunctions *functions, fmi2String instanceName, const char *category,
                  const char *format, ...) __attribute__((format(printf, 4, 5)));
 
-/* ---- load_libpython.c */
-extern char shim_load_error[8192];
-int ensure_python(void); /* 0 with shim_load_error set if libpython cannot be had */
-
-/* ---- process_exit.c */
-void release_python_state_at_exit_of(void *wrapper, const char *self_path);
-int python_released(void); /* the shim's exit handler has run */
-int python_gone(void);     /* ... or the interpreter is finalised or finalising: no call may reach Python */
+/* ---- load_libpython.c, process_exit.c: python_host.h (shared with the FMI 3.0 shim) */
 
 /* ---- resource_location.c */
 /* The resources folder fmuResourceLocation names (into dir) and what pythonfmu's wrapper must get for

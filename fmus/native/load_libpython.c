@@ -43,7 +43,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "fmi2_shim.h"
+#include "python_host.h"
 
 #ifndef COMANIP_LIBPYTHON_PATH
 #error "define COMANIP_LIBPYTHON_PATH"

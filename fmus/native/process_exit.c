@@ -4,7 +4,7 @@
 #include <dlfcn.h>
 #include <stdlib.h>
 
-#include "fmi2_shim.h"
+#include "python_host.h"
 
 /*
  * Process exit.

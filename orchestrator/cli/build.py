@@ -2,10 +2,14 @@
 
   comanip build                 into the FMU cache folder: $COMANIP_FMU_DIR, else ~/.cache/comanip/fmus
   comanip build --out DIR --force
+  comanip build --fmi 3         the FMI 3.0 co-simulation FMUs, into the fmi3 folder of the same place
 
 Writes ComanipPlant.fmu, ComanipHuman.fmu, ComanipController.fmu and the HIL bridge
-ComanipBridge.fmu; an FMU whose sources have not changed is kept (a content hash is stored
-inside it).  `comanip run` builds what it needs by itself.
+ComanipBridge.fmu (FMI 2.0, pythonfmu); with --fmi 3 ComanipPlant, ComanipHuman and
+ComanipController as FMI 3.0 co-simulation FMUs (pythonfmu3), from the same model code,
+into <folder>/fmi3/.  An FMU whose sources have not changed is kept (a content hash is stored
+inside it).  `comanip run` builds what it needs by itself (an SSD names the FMI 3.0 ones
+as resources/fmi3/<name>.fmu).
 """
 
 from pathlib import Path
@@ -21,19 +25,25 @@ def add_parser(sub, name, help_text):
                    help="output folder (default: $COMANIP_FMU_DIR, else $XDG_CACHE_HOME/comanip/fmus, "
                         "~/.cache/comanip/fmus)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version: 2 (default; all four FMUs) or 3 (FMI 3.0 co-simulation: plant, human, "
+                        "controller, into the fmi3 folder)")
     p.set_defaults(func=run)
 
 
 def run(args):
-    from ..fmu_build import DEFAULT_FMU_DIR, FMU_SPECS, BuildError, build_fmu
+    from ..fmu_build import DEFAULT_FMU_DIR, FMI3_MODELS, FMU_SPECS, BuildError, build_fmu, fmi_dir
 
     out = args.out or DEFAULT_FMU_DIR
     if Path(out).exists() and not Path(out).is_dir():
         raise UserError(f"--out {out}: is a file, not a folder")
-    for name, spec in FMU_SPECS.items():
-        busy(f"building {name} ...")
+    fmi = getattr(args, "fmi", 2)
+    names = list(FMU_SPECS) if fmi == 2 else list(FMI3_MODELS)
+    for name in names:
+        spec = FMU_SPECS[name]
+        busy(f"building {name} (FMI {fmi}.0) ..." if fmi != 2 else f"building {name} ...")
         try:
-            path, rebuilt = build_fmu(spec, out, force=args.force)
+            path, rebuilt = build_fmu(spec, fmi_dir(out, fmi), force=args.force, fmi=fmi)
         except BuildError as exc:
             raise UserError(str(exc)) from None
         except OSError as exc:

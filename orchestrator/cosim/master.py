@@ -29,6 +29,7 @@ from ..errors import INTERRUPTED, PARAMETER, SETUP, SimulationError
 from ..system.rules import arrow, connection_problems
 from ..system.ssd import Connector
 from .engine import compile_loop
+from .fmi_version import FMI3_CALLS, fmi_major, read_description
 from .fmu_messages import FmuMessage, failure
 from .realtime import RealTime
 from .results import Result
@@ -144,11 +145,11 @@ class _Instance:
     """One loaded FMU: its variables by name, its value arrays for connected inputs and recorded outputs."""
 
     def __init__(self, name, fmu_path, log):
-        from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
 
         self.name = name
-        self.md = read_model_description(str(fmu_path))
+        self.md = read_description(fmu_path)
+        self.fmi = fmi_major(self.md)
         if self.md.coSimulation is None:
             raise SimulationError(f"component {name}: {fmu_path} is not a co-simulation FMU", kind=SETUP,
                                   component=name)
@@ -156,18 +157,71 @@ class _Instance:
         self.unzipdir = _extracted(fmu_path)
         self.messages = log
 
-        self.callbacks = fmi2_callbacks(name, log)
-        self.sink = self.callbacks.componentEnvironment
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=False)
-        f = self.fmu._functions
-        self.c_do_step = f["fmi2DoStep"]
-        self.c_get = {"Real": f["fmi2GetReal"], "Integer": f["fmi2GetInteger"], "Boolean": f["fmi2GetBoolean"]}
-        self.c_set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
+        if self.fmi == 3:
+            self._instantiate_fmi3(name, log)
+        else:
+            self.callbacks = fmi2_callbacks(name, log)
+            self.sink = self.callbacks.componentEnvironment
+            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+            self.fmu.instantiate(callbacks=self.callbacks, loggingOn=False)
+            f = self.fmu._functions
+            self.c_do_step = f["fmi2DoStep"]
+            self.c_get = {"Real": f["fmi2GetReal"], "Integer": f["fmi2GetInteger"], "Boolean": f["fmi2GetBoolean"]}
+            self.c_set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
+            self.setters = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+                            "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}
         self.component = self.fmu.component
         self.inputs = {}  # type -> list of names
         self.outputs = {}  # type -> list of names
+
+    def _instantiate_fmi3(self, name, log):
+        """An FMI 3.0 co-simulation instance (fmpy's FMU3Slave), its calls in the FMI 2.0 shapes the loop makes.
+
+        The loop calls ``set(comp, vr, n, values)``, ``get(...)`` and ``do_step(comp, t, h, flag)``;
+        FMI 3.0's fmi3Set/Get<Type> take the values' count too and fmi3DoStep four results
+        (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime), kept here.
+        These adapters are Python functions around the C calls: an FMI 3.0 run costs one Python
+        call more per FMI call than an FMI 2.0 one (the results are the same).
+        """
+        from fmpy.fmi3 import FMU3Slave, fmi3Boolean
+
+        def on_message(env, status, category, message):
+            text = message.decode("utf-8", "replace") if message else ""
+            log.append(FmuMessage(name, status, text, category.decode("utf-8", "replace") if category else ""))
+
+        self.sink = None
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate(loggingOn=False, logMessage=on_message)
+        self.log_callback = self.fmu.logMessage  # fmpy keeps it too; held here for the instance's life
+        f = self.fmu._functions
+
+        def counted(function):
+            raw = _raw(function)
+            return lambda comp, vr, n, values: raw(comp, vr, n, values, n)
+
+        self.c_get = {kind: counted(f[f"fmi3Get{FMI3_CALLS[kind]}"]) for kind in ("Real", "Integer", "Boolean")}
+        self.c_set = {kind: counted(f[f"fmi3Set{FMI3_CALLS[kind]}"]) for kind in ("Real", "Integer", "Boolean")}
+        raw_step = _raw(f["fmi3DoStep"])
+        results = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), ctypes.c_double())
+        refs = tuple(ctypes.byref(r) for r in results)
+        self.step_results = results
+
+        def do_step(comp, t, h, no_set_prior):
+            return raw_step(comp, t, h, no_set_prior, *refs)
+
+        self.c_do_step = do_step
+        self.setters = {"Real": self.fmu.setFloat64, "Integer": self.fmu.setInt32,
+                        "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}
+
+    def enter_initialisation(self, start, stop):
+        """fmi2SetupExperiment + fmi2EnterInitializationMode, or fmi3EnterInitializationMode (start, stop [s])."""
+        if self.fmi == 3:
+            self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
+        else:
+            self.fmu.setupExperiment(startTime=start, stopTime=stop)
+            self.fmu.enterInitializationMode()
 
     def variable(self, name, where):
         v = self.variables.get(name)
@@ -206,17 +260,17 @@ class _Instance:
             raise refused(f"{self.name}.{name} is a {v.causality}, not a parameter")
         try:
             if v.type == "Real":
-                self.fmu.setReal([v.valueReference], [float(value)])
+                self.setters["Real"]([v.valueReference], [float(value)])
             elif v.type == "Integer":
                 if float(value) != int(float(value)):
                     raise ValueError
-                self.fmu.setInteger([v.valueReference], [int(float(value))])
+                self.setters["Integer"]([v.valueReference], [int(float(value))])
             elif v.type == "Boolean":
-                self.fmu.setBoolean([v.valueReference], [bool(value)])
+                self.setters["Boolean"]([v.valueReference], [bool(value)])
             elif v.type == "String":
                 if not isinstance(value, str):
                     raise ValueError
-                self.fmu.setString([v.valueReference], [value])
+                self.setters["String"]([v.valueReference], [value])
             else:
                 raise refused(f"{self.name}.{name} has unsupported type {v.type}")
         except (TypeError, ValueError):
@@ -243,6 +297,8 @@ def _raw(function):
     Keeping the GIL (a PYFUNCTYPE prototype) saves the release/re-acquire round
     trip per call that a Python FMU's wrapper would undo at once anyway.
     """
+    if not isinstance(function, ctypes._CFuncPtr):
+        return function  # an adapter of an FMI 3.0 call (_Instance._instantiate_fmi3): a Python function already
     proto = ctypes.PYFUNCTYPE(ctypes.c_int)
     f = proto(ctypes.cast(function, ctypes.c_void_p).value)
     f.argtypes = None
@@ -393,8 +449,7 @@ class CoSimulation:
             per.setdefault(comp, []).append((name, value))
         for inst in self.order:
             try:
-                inst.fmu.setupExperiment(startTime=self.t0, stopTime=self.t0 + self.n_steps * self.h)
-                inst.fmu.enterInitializationMode()
+                inst.enter_initialisation(self.t0, self.t0 + self.n_steps * self.h)
             except FMICallException as exc:
                 raise self._failure(inst, "fmi2SetupExperiment/fmi2EnterInitializationMode", exc.status,
                                     cause=exc) from None
@@ -636,7 +691,8 @@ class CoSimulation:
                 inst.fmu.freeInstance()
             except Exception:
                 pass
-            _LOG_SINKS.pop(inst.sink, None)
+            if inst.sink is not None:
+                _LOG_SINKS.pop(inst.sink, None)
 
     def __enter__(self):
         return self

@@ -1,0 +1,22 @@
+/*
+ * What comanip's FMI 2.0 shim (fmi2_shim.h) and FMI 3.0 shim (fmi3_shim.c) share: a Python for
+ * pythonfmu's and pythonfmu3's wrappers in any host, and the process's exit.  Both wrappers expect
+ * the Python C API in the process and keep their interpreter state in a file-scope
+ * std::shared_ptr<PyState> released by finalizePythonInterpreter(); the same two files serve both:
+ *
+ *   load_libpython.c  libpython for native hosts, the embedded interpreter configured (PyConfig);
+ *   process_exit.c    the wrapper's PyState released once at exit, and "Python gone" for late calls.
+ */
+#ifndef COMANIP_PYTHON_HOST_H
+#define COMANIP_PYTHON_HOST_H
+
+/* ---- load_libpython.c */
+extern char shim_load_error[8192];
+int ensure_python(void); /* 0 with shim_load_error set if libpython cannot be had */
+
+/* ---- process_exit.c */
+void release_python_state_at_exit_of(void *wrapper, const char *self_path);
+int python_released(void); /* the shim's exit handler has run */
+int python_gone(void);     /* ... or the interpreter is finalised or finalising: no call may reach Python */
+
+#endif
