@@ -259,3 +259,20 @@ def test_scheduled_execution_is_refused_not_a_crash(fmus3, tmp_path):
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(logMessage=lambda env, status, category, text: messages.append(text))
     assert messages and b"co-simulation only (no Scheduled Execution)" in messages[-1]
+
+
+
+def test_ssp_pack_and_validate_take_fmi3_components(system3, tmp_path):
+    """`comanip ssp pack`/`validate` of an SSD naming the FMI 3.0 FMUs: an SSP Real connector is an FMI 3.0
+    Float64, an Integer an Int32; the packed archive is valid and runs like the folder."""
+    from comanip.orchestrator.system.archive import pack, validate
+
+    assert validate(system3) == []
+    archive = pack(tmp_path / "comanip3.ssp", ssd=system3)
+    assert validate(archive) == []
+    with zipfile.ZipFile(archive) as z:
+        with z.open("resources/ComanipController.fmu") as fmu, zipfile.ZipFile(fmu) as inner:
+            assert b'fmiVersion="3.0"' in inner.read("modelDescription.xml")
+    packed = simulate(str(archive), mode="es", stop_time=0.01).results["es"]
+    folder = simulate(str(system3), mode="es", stop_time=0.01).results["es"]
+    assert np.array_equal(packed.data, folder.data)

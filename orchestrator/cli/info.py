@@ -39,13 +39,16 @@ def add_parser(sub, name, help_text):
 
 
 def _number(v, text):
+    from ..fmi_version import FMI3_KINDS
+
     if text is None:
         return None
-    if v.type == "Real":
+    kind = FMI3_KINDS.get(v.type, v.type)  # an FMI 3.0 Float64 is read as a Real, Int32 as an Integer
+    if kind == "Real":
         return float(text)
-    if v.type in ("Integer", "Enumeration"):
+    if kind in ("Integer", "Enumeration", "Int64", "Int16", "Int8", "UInt64", "UInt32", "UInt16", "UInt8"):
         return int(float(text))
-    if v.type == "Boolean":
+    if kind == "Boolean":
         return str(text).lower() in ("true", "1")
     return text
 

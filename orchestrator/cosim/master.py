@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import INTERRUPTED, PARAMETER, SETUP, SimulationError
+from ..fmi_version import FMI3_CALLS, fmi_major, read_description
 from ..system.rules import arrow, connection_problems
 from ..system.ssd import Connector
 from .engine import compile_loop
-from .fmi_version import FMI3_CALLS, fmi_major, read_description
 from .fmu_messages import FmuMessage, failure
 from .realtime import RealTime
 from .results import Result

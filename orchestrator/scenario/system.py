@@ -138,7 +138,7 @@ def describe_fmus(system, show=str, on_build=None):
 
 
 def _model_description(path, component, show):
-    from ..cosim.fmi_version import read_description as read_model_description
+    from ..fmi_version import read_description as read_model_description
 
     try:
         md = read_model_description(str(path))

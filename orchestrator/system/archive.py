@@ -366,9 +366,9 @@ def _xsd_problems(path, xsd_name):
 
 
 def _fmu_variables(path):
-    from fmpy import read_model_description
+    from ..fmi_version import read_description  # an FMI 3.0 FMU's Float64 is an SSP Real, Int32 an Integer
 
-    md = read_model_description(str(path), validate=False)
+    md = read_description(path, validate=False)
     return {v.name: v for v in md.modelVariables}
 
 

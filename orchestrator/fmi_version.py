@@ -18,7 +18,7 @@ def fmi_major(md):
     return 3 if str(md.fmiVersion).startswith("3") else 2
 
 
-def read_description(path):
+def read_description(path, validate=True):
     """fmpy's ModelDescription of the FMU at ``path``, FMI 3.0 types named by their FMI 2.0 kinds (above).
 
     An FMI 3.0 variable of a type comanip does not connect (Float32, Int8, Binary, Clock, ...) keeps
@@ -26,7 +26,7 @@ def read_description(path):
     """
     from fmpy import read_model_description
 
-    md = read_model_description(str(path))
+    md = read_model_description(str(path), validate=validate)
     if fmi_major(md) == 3:
         for v in md.modelVariables:
             v.type = FMI3_KINDS.get(v.type, v.type)
