@@ -730,9 +730,11 @@ class ComanipSlave(Fmi2Slave):
         self.changed = False  # a tunable parameter was set since the last step
         self._fast = None  # the shim's direct path (fmi_fast_path)
         if FMI_VERSION == 3:  # FMI 3.0 wants its independent variable declared: last, so the others keep their vrs
-            self.register_variable(RealWithUnit(
-                "time", "s", causality=Fmi2Causality.independent, variability=Fmi2Variability.continuous,
-                description="simulation time: the communication point the FMU is at"))
+            time = RealWithUnit("time", "s", causality=Fmi2Causality.independent,
+                                variability=Fmi2Variability.continuous,
+                                description="simulation time: the communication point the FMU is at")
+            self.register_variable(time)
+            time.setter = None  # read-only (the clock's), also for pythonfmu3's fmi3SetFMUState
         register_for_shim(self)
         self.fmi_phase = INSTANTIATED
 

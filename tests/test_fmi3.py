@@ -222,6 +222,26 @@ def system3(fmus3, tmp_path_factory):
     return folder / "comanip.ssd"
 
 
+@pytest.fixture(scope="module")
+def mixed_system(fmus3, fmus, tmp_path_factory):
+    """comanip's SSD with the FMI 3.0 controller and the FMI 2.0 plant and human, in one process."""
+    folder = tmp_path_factory.mktemp("system_mixed")
+    for f in Path(ssp.__file__).parent.glob("*.ss[dv]"):
+        shutil.copy(f, folder)
+    (folder / "resources").mkdir()
+    for name in ("ComanipPlant", "ComanipHuman"):
+        shutil.copy(fmus[name], folder / "resources" / fmus[name].name)
+    shutil.copy(fmus3["ComanipController"], folder / "resources" / "ComanipController.fmu")
+    return folder / "comanip.ssd"
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_mixed_fmi2_and_fmi3_components_equal_fmi2(mixed_system, scheme):
+    two = simulate(None, mode="es", stop_time=0.05, scheme=scheme).results["es"]
+    mixed = simulate(str(mixed_system), mode="es", stop_time=0.05, scheme=scheme).results["es"]
+    assert np.array_equal(two.data, mixed.data)
+
+
 @pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
 def test_paper_scenario_equals_fmi2_bit_for_bit(system3, fmus, scheme):
     """The paper scenario (both modes, 0.2 s) through comanip's master: FMI 3.0 components give the FMI 2.0 run's
@@ -276,3 +296,35 @@ def test_ssp_pack_and_validate_take_fmi3_components(system3, tmp_path):
     packed = simulate(str(archive), mode="es", stop_time=0.01).results["es"]
     folder = simulate(str(system3), mode="es", stop_time=0.01).results["es"]
     assert np.array_equal(packed.data, folder.data)
+
+
+@pytest.mark.parametrize("name", FMI3_MODELS)
+def test_fmu_state_saved_and_restored(fmus3, tmp_path, name):
+    """canGetAndSetFMUState="true" is truthful: 10 steps from a saved state give the same outputs and time again."""
+    from fmpy import extract
+
+    path = fmus3[name]
+    md = read_model_description(str(path))
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    time_vr = next(v.valueReference for v in md.modelVariables if v.name == "time")
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path), unzipdir=str(tmp_path / "x")),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="S")
+    fmu.instantiate()
+    try:
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        for k in range(10):
+            fmu.doStep(k * H, H)
+        state = fmu.getFMUState()
+        for k in range(10, 20):
+            fmu.doStep(k * H, H)
+        first = fmu.getFloat64(outputs + [time_vr])
+        fmu.setFMUState(state)
+        assert fmu.getFloat64([time_vr]) == [10 * H]
+        for k in range(10, 20):
+            fmu.doStep(k * H, H)
+        assert fmu.getFloat64(outputs + [time_vr]) == first
+        fmu.freeFMUState(state)
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
