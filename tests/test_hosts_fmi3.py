@@ -26,6 +26,12 @@ CTRL_OUTPUTS = OUTPUTS["Controller"]
 
 
 @pytest.fixture(scope="module")
+def fmusim_exe(request):
+    """fmusim (tests/native/fmusim_support.py), or a skip naming what to provide, before anything is computed."""
+    return fmusim(request.config.cache)
+
+
+@pytest.fixture(scope="module")
 def controller3():
     return build_fmus(DEFAULT_FMU_DIR, names=["ComanipController"], fmi=3)["ComanipController"][0]
 
@@ -46,8 +52,8 @@ def closed_loop(tmp_path_factory):
     return core, path
 
 
-def test_controller_alone_10_s_in_fmusim(request, controller3, closed_loop, tmp_path):
-    exe = fmusim(request.config.cache)
+def test_controller_alone_10_s_in_fmusim(fmusim_exe, controller3, closed_loop, tmp_path):
+    exe = fmusim_exe
     core, inputs = closed_loop
     out = tmp_path / "fmusim.csv"
     log = tmp_path / "fmusim.log"

@@ -3,9 +3,12 @@
 ``fmusim(cache)``: the binary ``$COMANIP_FMUSIM`` names; else ``fmusim`` on PATH; else one built here,
 once, into the pytest cache from the sources of ``$COMANIP_FMUSIM_SRC`` (a checkout of
 modelica/Reference-FMUs at a commit before "Remove fmusim", e.g. c8d4e6d, "Bump FMUSim GUI version to
-0.0.39"), with the C compiler against Debian's libxml2-dev, libminizip-dev and libsundials-dev (offline:
-the sources' CMake build downloads its dependencies; this does not).  Without any of them the test is
-skipped with that reason (failed under COMANIP_REQUIRE_OPTIONAL=1).
+0.0.39"), or of the snapshot ``<shared>/vendor/Reference-FMUs-<commit>.tar.gz`` (its ``fmusim``,
+``include`` and ``src`` folders: ``git archive -o Reference-FMUs-c8d4e6d.tar.gz c8d4e6d fmusim include
+src``; ``<shared>`` is ``$COMANIP_SHARED``, else ``../shared``), with the C compiler against Debian's
+libxml2-dev, libminizip-dev and libsundials-dev (offline: the sources' CMake build downloads its
+dependencies; this does not).  Without any of them the test is skipped with that reason (failed under
+COMANIP_REQUIRE_OPTIONAL=1).
 """
 
 import hashlib
@@ -27,8 +30,27 @@ FMUSIM_SOURCES = (  # fmusim/CMakeLists.txt's sources (without the bundled zlib/
 )
 HEADERS = ("/usr/include/libxml2/libxml/parser.h", "/usr/include/minizip/unzip.h", "/usr/include/cvode/cvode.h")
 HOW = ("set COMANIP_FMUSIM to an fmusim binary, or COMANIP_FMUSIM_SRC to a modelica/Reference-FMUs checkout "
-       "before the commit 'Remove fmusim' (e.g. c8d4e6d), built here against Debian's libxml2-dev, "
-       "libminizip-dev, libsundials-dev")
+       "before the commit 'Remove fmusim' (e.g. c8d4e6d), or put its snapshot at <shared>/vendor/"
+       "Reference-FMUs-<commit>.tar.gz (git archive ... fmusim include src); built here against Debian's "
+       "libxml2-dev, libminizip-dev, libsundials-dev")
+
+
+def _vendor_sources(cache):
+    """The folder the newest ``<shared>/vendor/Reference-FMUs-*.tar.gz`` is extracted to (once), or None."""
+    import tarfile
+
+    from tests.dcp_support import shared_dir
+
+    tarballs = sorted((shared_dir() / "vendor").glob("Reference-FMUs-*.tar.gz"))
+    if not tarballs:
+        return None
+    tarball = tarballs[-1]
+    digest = hashlib.sha256(tarball.read_bytes()).hexdigest()[:16]
+    folder = Path(cache.mkdir(f"reference-fmus-{digest}"))
+    if not (folder / "fmusim" / "fmusim.c").is_file():
+        with tarfile.open(tarball) as tar:
+            tar.extractall(folder, filter="data")
+    return str(folder)
 
 
 def fmusim(cache):
@@ -36,7 +58,7 @@ def fmusim(cache):
     given = os.environ.get("COMANIP_FMUSIM") or shutil.which("fmusim")
     if given:
         return Path(given)
-    src = os.environ.get("COMANIP_FMUSIM_SRC")
+    src = os.environ.get("COMANIP_FMUSIM_SRC") or _vendor_sources(cache)
     if not src:
         unavailable(f"no fmusim: {HOW}")
     folder = Path(src) / "fmusim"
