@@ -37,7 +37,7 @@ ControllerFault: a diverging loop is an error, not silent numbers.
 import math
 from dataclasses import dataclass, field
 
-from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, check_regular, make_arm_terms
+from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, arm_constants, check_regular
 from ..plant.faults import FAULT_DIVERGED, FAULT_INPUT
 from ..plant.validation import (
     ParameterError,
@@ -135,14 +135,18 @@ class ControllerParams:
 
 
 class EstimateScaleController:
-    """``step(t, q1, q2, dq1, dq2)`` -> (tau1, tau2, F_hat_x, F_hat_y, F_R_x, F_R_y, phase)."""
+    """``step(t, q1, q2, dq1, dq2)`` -> (tau1, tau2, F_hat_x, F_hat_y, F_R_x, F_R_y, phase).
+
+    State: the estimators' chains (``est_x.eta``, ``est_y.eta``), the last sampled velocities ``prev_dq``
+    (None before the first sample), the estimate held for amplification (``hold_x``, ``hold_y`` [N]) and
+    the forces still in flight for the predictor (``sent_x``, ``sent_y`` [N]).
+    """
 
     def __init__(self, params=ControllerParams(), t_start=0.0):
         self.params = params
         self.t_start = t_start
         self.est_x = IntegratorChainEstimator(params.gains, params.h)
         self.est_y = IntegratorChainEstimator(params.gains, params.h)
-        self.arm_terms = make_arm_terms(params.arm)
         self.retune(params)
         self.reset()
 
@@ -152,6 +156,14 @@ class EstimateScaleController:
         self.psi = params.Psi
         self.f_bound = params.estimate_bound
         self.tau_bound = params.torque_bound
+        arm = params.arm
+        m11, m22, k = arm_constants(arm)
+        # bound once for step: the nominal arm (l1, l2; M11, M22, k of eq. 32), the sampling, the schedule,
+        # K_0 (F_hat_H = K_0 eta) and K_1 if p = 1 (else None), Psi and the bounds
+        gains = self.est_x.gains
+        self.constants = (arm.l1, arm.l2, m11, m22, k, params.h, self.t_start, params.mode == MODE_BASELINE,
+                          params.n_T, params.n_T0, params.delay_steps, params.M_min, gains[0],
+                          gains[1] if len(gains) == 2 else None, self.psi, self.f_bound, self.tau_bound)
 
     def reset(self):
         self.est_x.reset()
@@ -168,49 +180,65 @@ class EstimateScaleController:
         return int(round((t - self.t_start) / self.params.h))
 
     def step(self, t, q1, q2, dq1, dq2):
-        P = self.params
-        h = P.h
-        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(dq1) and math.isfinite(dq2)):
-            raise ControllerFault(f"non-finite input at t = {t!r} s: q = ({q1!r}, {q2!r}), dq = ({dq1!r}, {dq2!r})",
-                                  FAULT_INPUT)
-        if self.prev_dq is None:
-            ddq1 = ddq2 = 0.0
-        else:
-            ddq1 = (dq1 - self.prev_dq[0]) / h
-            ddq2 = (dq2 - self.prev_dq[1]) / h
+        l1, l2, m11, m22, k, h, t_start, baseline, n_T, n_T0, D, M_min, K0, K1, psi, f_bound, tau_bound = self.constants
+        if not math.isfinite(q1 + q2 + dq1 + dq2):  # a NaN or an infinity in any of them (or a huge sum)
+            self._check_inputs(t, q1, q2, dq1, dq2)
+        prev = self.prev_dq
+        if prev is None:
+            a1 = a2 = 0.0
+        else:  # q''_k = (q'_k - q'_{k-1}) / h
+            a1 = (dq1 - prev[0]) / h
+            a2 = (dq2 - prev[1]) / h
         self.prev_dq = (dq1, dq2)
-        # C_lin (eq. 7), J (eq. 35) and the load's acceleration J q'' + J' q' (eq. 34), nominal arm
-        sd, tau1, tau2, j11, j12, j21, j22, ax, ay = self.arm_terms(q1, q2, dq1, dq2, ddq1, ddq2)
-        if -SINGULARITY_TOLERANCE < sd < SINGULARITY_TOLERANCE:
-            check_regular(P.arm, q1, q2)  # raises with the full message
-        if P.mode == MODE_BASELINE:
-            self._check_torque(t, tau1, tau2)
+        # the nominal arm at the sampled pose: sd, cd = sin, cos(theta2 - theta1); J of eq. 35
+        s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+        sd, cd = s2 * c1 - c2 * s1, c2 * c1 + s2 * s1
+        if -SINGULARITY_TOLERANCE < sd < SINGULARITY_TOLERANCE:  # det J = l1 l2 sd
+            check_regular(self.params.arm, q1, q2)  # raises with the full message
+        j11, j12, j21, j22 = -l1 * s1, -l2 * s2, l1 * c1, l2 * c2
+        # C_lin (eq. 7): tau_lin = M_R q'' + D_R, M_R = [[M11, k cd], [k cd, M22]], D_R = k sd (-theta2'^2, theta1'^2)
+        m12, ks, w1s, w2s = k * cd, k * sd, dq1 * dq1, dq2 * dq2
+        tau1 = m11 * a1 + m12 * a2 - ks * w2s
+        tau2 = m12 * a1 + m22 * a2 + ks * w1s
+        if baseline:
+            if not (-tau_bound <= tau1 <= tau_bound and -tau_bound <= tau2 <= tau_bound):  # NaN fails too
+                self._check_torque(t, tau1, tau2)
             return tau1, tau2, 0.0, 0.0, 0.0, 0.0, 0
-        D = P.delay_steps
-        k = self.step_index(t) % P.n_T
-        if D < k <= P.n_T0:
-            # This sample shows the force commanded D^ + 1 steps ago, an estimation force: integrate
-            # it (eta^(p) := J^{-T} P_M = the load's acceleration), with the acceleration still to
-            # come from the forces in flight (zero for D^ = 0).
-            if D:
-                ax += (self.sent_x[-1] - self.sent_x[0]) / P.M_min
-                ay += (self.sent_y[-1] - self.sent_y[0]) / P.M_min
-            fx = self.est_x.update(ax)
-            fy = self.est_y.update(ay)
+        est_x, est_y = self.est_x, self.est_y
+        i = round((t - t_start) / h) % n_T  # the step's place in its cycle
+        if i <= n_T0:
+            if i > D:
+                # This sample shows the force commanded D^ + 1 steps ago, an estimation force: integrate
+                # eta^(p) := J^{-T} P_M = the load's acceleration x'' = J q'' + J' q' (eq. 34), with the
+                # acceleration still to come from the forces in flight (zero for D^ = 0).
+                ax = j11 * a1 + j12 * a2 - j21 * w1s - j22 * w2s
+                ay = j21 * a1 + j22 * a2 + j11 * w1s + j12 * w2s
+                if D:
+                    ax += (self.sent_x[-1] - self.sent_x[0]) / M_min
+                    ay += (self.sent_y[-1] - self.sent_y[0]) / M_min
+                if K1 is None:  # p > 1: the chains of eqs. 11-13
+                    fx = est_x.update(ax)
+                    fy = est_y.update(ay)
+                else:  # p = 1 (the paper's), written out: eta_k = eta_{k-1} + h eta'_k, F_hat = -K_1 eta' - K_0 eta
+                    eta_x, eta_y = est_x.eta, est_y.eta
+                    ex, ey = eta_x[0] + h * ax, eta_y[0] + h * ay
+                    eta_x[0], eta_y[0] = ex, ey
+                    fx, fy = -K1 * ax - K0 * ex, -K1 * ay - K0 * ey
+            else:  # window start: the samples still show the amplification force; the chain stays frozen
+                fx = est_x.force_frozen()
+                fy = est_y.force_frozen()
+            if i < n_T0:  # estimation (eq. 27): F_R = F_hat of eq. 11
+                frx, fry = fx, fy
+                fhx, fhy = K0 * est_x.eta[0], K0 * est_y.eta[0]  # F_hat_H = K_0 eta (the estimator's estimate)
+                phase = 0
+            else:  # the window's last sample is in: hold F_hat_H = K_0 eta for the amplification
+                self.hold_x, self.hold_y = fhx, fhy = K0 * est_x.eta[0], K0 * est_y.eta[0]
+                phase = 1
         else:
-            # Window start (the samples still show the amplification force) or amplification: frozen.
-            fx = self.est_x.force_frozen()
-            fy = self.est_y.force_frozen()
-        if k < P.n_T0:
-            frx, fry = fx, fy
-            fhx, fhy = self.est_x.estimate, self.est_y.estimate
-            phase = 0
-        else:
-            if k == P.n_T0:
-                self.hold_x, self.hold_y = self.est_x.estimate, self.est_y.estimate
             fhx, fhy = self.hold_x, self.hold_y
-            frx, fry = self.psi * fhx, self.psi * fhy
             phase = 1
+        if phase:  # amplification (eqs. 27, 31): F_R = Psi F_hat_H
+            frx, fry = psi * fhx, psi * fhy
         if D:
             self.sent_x.append(frx)
             del self.sent_x[0]
@@ -219,13 +247,20 @@ class EstimateScaleController:
         # tau = tau_lin + J^T F_R
         tau1 += j11 * frx + j21 * fry
         tau2 += j12 * frx + j22 * fry
-        bound = self.f_bound
-        if not (-bound <= fhx <= bound and -bound <= fhy <= bound):
-            which, value = ("F_hat_x", fhx) if not -bound <= fhx <= bound else ("F_hat_y", fhy)
+        if not (-f_bound <= fhx <= f_bound and -f_bound <= fhy <= f_bound):
+            which, value = ("F_hat_x", fhx) if not -f_bound <= fhx <= f_bound else ("F_hat_y", fhy)
             raise ControllerFault(f"estimate {which} = {value:.6g} N at t = {t!r} s is beyond the bound "
-                                  f"{bound:g} N = {ESTIMATE_BOUND_FACTOR:g} F_H_max (estimator diverged)")
-        self._check_torque(t, tau1, tau2)
+                                  f"{f_bound:g} N = {ESTIMATE_BOUND_FACTOR:g} F_H_max (estimator diverged)")
+        if not (-tau_bound <= tau1 <= tau_bound and -tau_bound <= tau2 <= tau_bound):  # NaN fails too
+            self._check_torque(t, tau1, tau2)
         return tau1, tau2, fhx, fhy, frx, fry, phase
+
+    @staticmethod
+    def _check_inputs(t, q1, q2, dq1, dq2):
+        isfinite = math.isfinite
+        if not (isfinite(q1) and isfinite(q2) and isfinite(dq1) and isfinite(dq2)):
+            raise ControllerFault(f"non-finite input at t = {t!r} s: q = ({q1!r}, {q2!r}), dq = ({dq1!r}, {dq2!r})",
+                                  FAULT_INPUT)
 
     def _check_torque(self, t, tau1, tau2):
         bound = self.tau_bound

@@ -20,12 +20,17 @@ def psi(T, T0, Phi):
 
 
 class IntegratorChainEstimator:
-    """One axis of eqs. 11-13 for any p >= 1; gains = [K_0, ..., K_p] (validated by the caller)."""
+    """One axis of eqs. 11-13 for any p >= 1; gains = [K_0, ..., K_p] (validated by the caller).
+
+    State: ``eta`` = [eta, eta', ..., eta^(p-1)] (a list, updated in place).
+    """
 
     def __init__(self, gains, h):
         self.gains = tuple(float(k) for k in gains)
         self.p = len(self.gains) - 1
         self.h = h
+        if self.p == 1:  # the paper's chain: one integrator, written out
+            self.update = self._update_one
         self.reset()
 
     def reset(self, eta=None):
@@ -49,7 +54,17 @@ class IntegratorChainEstimator:
             force -= K[i] * higher
         return force
 
+    def _update_one(self, top):
+        """``update`` for p = 1: eta_k = eta_{k-1} + h eta'_k, F_hat = -K_1 eta' - K_0 eta."""
+        eta = self.eta
+        K0, K1 = self.gains
+        e = eta[0] + self.h * top
+        eta[0] = e
+        return -K1 * top - K0 * e
+
     def force_frozen(self):
         """F_hat of eq. 11 with the chain frozen and eta^(p) taken as 0 [N]."""
-        K, eta = self.gains, self.eta
-        return -sum(K[i] * eta[i] for i in range(self.p))
+        total = 0.0
+        for K, e in zip(self.gains, self.eta):  # K_0 .. K_{p-1}
+            total += K * e
+        return -total

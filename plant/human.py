@@ -51,7 +51,11 @@ def minimum_jerk(t, t_move):
 
 
 class HumanOperator:
-    """Sampled human: ``step(t, x, y)`` returns (F_H_x, F_H_y, x_d, y_d), held over [t, t + h)."""
+    """Sampled human: ``step(t, x, y)`` returns (F_H_x, F_H_y, x_d, y_d), held over [t, t + h).
+
+    State: the lag's outputs ``zx``, ``zy`` [N] and the ``origin`` (x, y) [m] of the move (None until the
+    first sample).
+    """
 
     def __init__(self, params=HumanParams(), h=1e-4, t_start=0.0):
         self.params = params
@@ -59,6 +63,9 @@ class HumanOperator:
         self.t_start = t_start
         self.a = math.exp(-self.h / params.T_p)
         self.D = params.K * params.T_z / params.T_p
+        # bound once for step: the move, the feedthrough D, the lag's a and input gain (1 - a)(K - D), F_max
+        self.constants = (params.dx_d, params.dy_d, t_start, params.t_move, self.D,
+                          (1.0 - self.a) * (params.K - self.D), self.a, params.F_max)
         self.reset()
 
     def reset(self):
@@ -73,17 +80,17 @@ class HumanOperator:
         return self.origin[0] + p.dx_d * s, self.origin[1] + p.dy_d * s
 
     def step(self, t, x, y):
-        p = self.params
-        if self.origin is None:
-            self.origin = (x, y)
-        xd, yd = self.target(t)
-        ex, ey = xd - x, yd - y
-        D, fmax = self.D, p.F_max
-        fx = self.zx + D * ex
-        fy = self.zy + D * ey
+        dx, dy, t_start, t_move, D, g, a, fmax = self.constants
+        origin = self.origin
+        if origin is None:
+            self.origin = origin = (x, y)
+        u = t - t_start
+        s = minimum_jerk(u, t_move) if u < t_move else 1.0  # the move's profile (1 once it is over)
+        xd, yd = origin[0] + dx * s, origin[1] + dy * s
+        ex, ey = xd - x, yd - y  # e = x_d - x
+        zx, zy = self.zx, self.zy
+        fx, fy = zx + D * ex, zy + D * ey  # F = z + D e, saturated at +-F_max
         fx = fmax if fx > fmax else (-fmax if fx < -fmax else fx)
         fy = fmax if fy > fmax else (-fmax if fy < -fmax else fy)
-        g = (1.0 - self.a) * (p.K - D)
-        self.zx = self.a * self.zx + g * ex
-        self.zy = self.a * self.zy + g * ey
+        self.zx, self.zy = a * zx + g * ex, a * zy + g * ey  # z_{k+1} = a z_k + (1 - a)(K - D) e_k
         return fx, fy, xd, yd

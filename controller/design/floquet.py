@@ -275,9 +275,8 @@ class CycleLoop:
     # ------------------------------------------------------------------ one macro step (simulate_closed_loop's body)
 
     def plant_out(self):
-        q1, q2, w1, w2 = self.plant.state
-        x, y = forward_kinematics(self.plant.arm, q1, q2)
-        return (q1, q2, w1, w2, x, y, self.mass(self.t_mass), *self.plant.exerted)
+        # the loop's po: the plant's outputs at t_k (its state may have been set since its last step)
+        return self.plant.outputs(self.t_mass)
 
     def step(self, k):
         """Macro step k (t = k h): sample, human, controller, delay line, plant.  Returns the result row."""
