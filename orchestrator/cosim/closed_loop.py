@@ -7,16 +7,17 @@ outputs at t_k and the human's and controller's outputs that the plant holds ove
 samples at t_{k-1}, zero at k = 0).  The last row (t_N) repeats the held outputs.
 """
 
+import itertools
+
 import numpy as np
 from comanip.controller.interface import CONTROLLER_OUTPUTS
 from comanip.controller.parameters import make_controller, split_parameters
-from comanip.plant.arm import forward_kinematics
 from comanip.plant.interface import HUMAN_OUTPUTS, PLANT_OUTPUTS
 from comanip.plant.parameters import make_human, make_plant
 
 from .results import Result
 
-__all__ = ["OUTPUTS", "column_names", "simulate_closed_loop", "split_parameters"]
+__all__ = ["OUTPUTS", "column_names", "rows_array", "simulate_closed_loop", "split_parameters"]
 
 # Each component's outputs in its interface table's order: the order in which the plant, the human model
 # and the controller return them, and the FMUs' (so the master's) column order.
@@ -56,43 +57,47 @@ def simulate_closed_loop(
     human = human if human is not None else make_human(p["Human"], h=h)
     ctrl = make_controller(p["Controller"])
     n = int(round(stop_time / h))
-    arm, mass = plant.arm, plant.mass_law
-    rows = []
-
-    def plant_out(t):
-        q1, q2, w1, w2 = plant.state
-        x, y = forward_kinematics(arm, q1, q2)
-        return (q1, q2, w1, w2, x, y, mass(t), *plant.exerted)
-
-    # Jacobi's first step: the FMUs' outputs after initialisation (the human's target is the load)
-    x0, y0 = forward_kinematics(arm, *plant.state[:2])
-    hum = (0.0, 0.0, x0, y0)
-    con = (0.0,) * len(CONTROLLER_OUTPUTS)
-    t_mass = 0.0  # the plant FMU reports m at t_k as m(t_{k-1} + h)
-    jacobi = scheme == "jacobi"
     if scheme not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"scheme must be 'gauss-seidel' or 'jacobi', not {scheme!r}")
+    jacobi = scheme == "jacobi"
+    po = plant.outputs(0.0)  # the plant's outputs at t_k; at t_0 its mass m(t_start) (then m(t_k-1 + h))
+    # Jacobi's first step: the FMUs' outputs after initialisation (the human's target is the load)
+    hum = (0.0, 0.0, po[4], po[5])
+    con = (0.0,) * len(CONTROLLER_OUTPUTS)
     in_flight = [con] * extra_delay  # the controller's outputs not yet applied (oldest first)
+    rows = []  # per recorded step: the plant's outputs, the human's and the controller's held ones
+    record = rows.extend
+    human_step, ctrl_step, plant_step = human.step, ctrl.step, plant.step
     t = 0.0
     try:
         for k in range(n):
             t = k * h
-            po = plant_out(t_mass)
-            new_hum = human.step(t, po[4], po[5])
-            new_con = ctrl.step(t, po[0], po[1], po[2], po[3])
+            new_hum = human_step(t, po[4], po[5])
+            new_con = ctrl_step(t, po[0], po[1], po[2], po[3])
             if extra_delay:
                 in_flight.append(new_con)
                 new_con = in_flight.pop(0)
             if not jacobi:
                 hum, con = new_hum, new_con
             if k % output_interval == 0:
-                rows.append((t,) + po + hum + con)
-            plant.step(t, h, con[0], con[1], hum[0], hum[1])
-            t_mass = t + h
+                record((po, hum, con))
+            po = plant_step(t, h, con[0], con[1], hum[0], hum[1])
             if jacobi:
                 hum, con = new_hum, new_con
     except ArithmeticError as exc:  # a fault of the loop (its ``fault``): when it happened [s], for the caller
         exc.time = t
         raise
-    rows.append((n * h,) + plant_out(t_mass) + hum + con)
-    return Result(column_names(), np.array(rows, dtype=float), {"scheme": scheme, "steps": n, "h": h})
+    record((po, hum, con))
+    # t_k = k h for the recorded k (numpy's k * h is Python's, bit for bit), then t_N
+    times = np.append(np.arange(0, n, output_interval) * h, n * h)
+    return Result(column_names(), rows_array(times, rows), {"scheme": scheme, "steps": n, "h": h})
+
+
+def rows_array(times, rows):
+    """The result's data: ``times`` [s] beside the rows, each the outputs of the plant, the human and the
+    controller as three tuples in ``rows`` (one flat list); one float array, a row per time."""
+    width = sum(len(v) for v in OUTPUTS.values())
+    data = np.empty((len(times), 1 + width))
+    data[:, 0] = times
+    data[:, 1:] = np.fromiter(itertools.chain.from_iterable(rows), float, len(times) * width).reshape(len(times), width)
+    return data
