@@ -38,19 +38,17 @@ class ComanipController(Fmi2Slave):
     def fixed_step(self):
         return self.core.params.h  # the controller samples at its parameter h
 
-    def step(self, current_time, step_size):
+    def step_outputs(self, current_time, step_size):
         core = self.core
         if self.changed:  # Phi retuned: Psi and the bounds follow
             try:
                 core.retune(self._params())
             except plant.ParameterError as exc:
                 self.error(f"at t = {current_time!r} s: {exc}", exc.fault)
-                return False
+                return None
             self.changed = False
-        try:
-            out = core.step(current_time, self.q1, self.q2, self.dq1, self.dq2)
+        try:  # the core's outputs, in CONTROLLER_OUTPUTS' order (the FMU's)
+            return core.step(current_time, self.q1, self.q2, self.dq1, self.dq2)
         except ArithmeticError as exc:  # SingularJacobianError, ControllerFault
             self.error(f"step at t = {current_time!r} s failed: {exc}", support.fault_of_exception(exc))
-            return False
-        self.tau1, self.tau2, self.F_hat_x, self.F_hat_y, self.F_R_x, self.F_R_y, self.phase = out
-        return True
+            return None

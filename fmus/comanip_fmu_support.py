@@ -164,7 +164,7 @@ class StepClock:
         """Record a completed step of ``n`` fixed steps (1 for a variable-step FMU)."""
         self.k += n
         self.t_next = t + step
-        self.last_step = step
+        self.last_step = step  # (ComanipSlave._fast_step does the same for n = 1, inline)
 
 
 def add_unit_definitions(root, slave):
@@ -484,7 +484,9 @@ class ComanipSlave(Fmi2Slave):
     ``class <Name>(Fmi2Slave):``.  Subclasses set the tables and write
     ``initialise()`` (build ``self.core`` from the parameters; raise one of
     ``INIT_ERRORS`` for a bad value) and ``step(t, h)`` (return False after
-    logging an error).  Errors are logged with status fmi2Error, which comanip's
+    logging an error) or ``step_outputs(t, h)`` (return the outputs in
+    ``OUTPUTS``' order, which the shim's direct path hands over as they are, or
+    None after logging an error).  Errors are logged with status fmi2Error, which comanip's
     FMI shim turns into the call's return status, under the log category of their
     kind of fault (``error``; comanip.plant.faults), declared in LogCategories.
 
@@ -548,9 +550,12 @@ class ComanipSlave(Fmi2Slave):
         refresh, log queue) for the Real inputs and outputs."""
         ins = [vr for vr, v in self.vars.items() if isinstance(v, Real) and v.causality == Fmi2Causality.input]
         outs = [vr for vr, v in self.vars.items() if isinstance(v, Real) and v.causality == Fmi2Causality.output]
+        out_names = tuple(self.vars[vr].name for vr in outs)
+        # a subclass that writes step_outputs returns the outputs in OUTPUTS' order: the shim's, if all are Real
+        own = type(self).step_outputs is not ComanipSlave.step_outputs and out_names == tuple(self.OUTPUTS)
         self._fast = (tuple(self.vars[vr].name for vr in ins),
                       _tuple_getter(self.vars[vr].name for vr in ins),
-                      _tuple_getter(self.vars[vr].name for vr in outs))
+                      _tuple_getter(out_names), own)
         return (tuple(ins), tuple(outs), self._fast_step, self._fast_messages, self._fast_flush, self._fast_refresh,
                 self.log_queue)
 
@@ -560,9 +565,20 @@ class ComanipSlave(Fmi2Slave):
         self.__dict__.update(zip(fast[0], inputs))
         clock = self.clock
         if clock is not None and self.failed is None and clock.on_grid(current_time, step_size):
-            if self.step(current_time, step_size):  # do_step's hot path, inline: a step on the clock's grid
-                clock.advance(current_time, step_size, 1)
-                return fast[2](self)
+            # do_step's hot path, inline: a step on the clock's grid
+            if fast[3]:  # step_outputs' tuple is the outputs, in the shim's order
+                out = self.step_outputs(current_time, step_size)
+                ok = out is not None
+                if ok:
+                    self.__dict__.update(zip(self.OUTPUTS, out))
+            else:
+                ok = self.step(current_time, step_size)
+                out = ok and fast[2](self)
+            if ok:
+                clock.k += 1  # clock.advance(current_time, step_size, 1), inline
+                clock.t_next = current_time + step_size
+                clock.last_step = step_size
+                return out
             self.fail(f"the step at t = {current_time!r} s failed")
             return None
         return fast[2](self) if self.do_step(current_time, step_size) else None
@@ -738,6 +754,17 @@ class ComanipSlave(Fmi2Slave):
         raise NotImplementedError
 
     def step(self, current_time, step_size):
+        """One step from current_time [s] over step_size [s]: True, or False after logging an error.
+
+        A subclass writes this or :meth:`step_outputs`."""
+        out = self.step_outputs(current_time, step_size)
+        if out is None:
+            return False
+        self.__dict__.update(zip(self.OUTPUTS, out))
+        return True
+
+    def step_outputs(self, current_time, step_size):
+        """One step: the outputs after it in ``OUTPUTS``' order [their units], or None after logging an error."""
         raise NotImplementedError
 
     def _get_fmu_state(self):

@@ -38,20 +38,20 @@ class ComanipHuman(Fmi2Slave):
         self.F_H_x = self.F_H_y = 0.0
         self.core = self._make(1e-4)
 
-    def step(self, current_time, step_size):
+    def step_outputs(self, current_time, step_size):
         core = self.core
-        if abs(step_size - core.h) > support.STEP_RTOL * core.h or self.changed:  # another step, or retuned
+        if self.changed or (step_size != core.h and abs(step_size - core.h) > support.STEP_RTOL * core.h):
+            # retuned, or another step
             try:
                 fresh = self._make(step_size)
             except plant.ParameterError as exc:
                 self.error(f"at t = {current_time!r} s: {exc}", exc.fault)
-                return False
+                return None
             fresh.zx, fresh.zy, fresh.origin = core.zx, core.zy, core.origin
             self.core = core = fresh
             self.changed = False
         x, y = self.x, self.y
-        if not (math.isfinite(x) and math.isfinite(y)):
+        if not math.isfinite(x + y) and not (math.isfinite(x) and math.isfinite(y)):  # one test when both are
             self.error(f"non-finite input at t = {current_time!r} s: x = {x!r}, y = {y!r}", support.faults.FAULT_INPUT)
-            return False
-        self.F_H_x, self.F_H_y, self.x_d, self.y_d = core.step(current_time, x, y)
-        return True
+            return None
+        return core.step(current_time, x, y)  # the core's outputs, in HUMAN_OUTPUTS' order (the FMU's)

@@ -41,11 +41,9 @@ class ComanipPlant(Fmi2Slave):
         self.m_load = self.core.mass(t)
         self.F_load_x, self.F_load_y = self.core.exerted
 
-    def step(self, current_time, step_size):
-        try:
-            self.core.step(current_time, step_size, self.tau1, self.tau2, self.F_H_x, self.F_H_y)
+    def step_outputs(self, current_time, step_size):
+        try:  # the core's outputs at t + h, in PLANT_OUTPUTS' order (the FMU's)
+            return self.core.step(current_time, step_size, self.tau1, self.tau2, self.F_H_x, self.F_H_y)
         except ArithmeticError as exc:  # PlantDiverged
             self.error(f"step at t = {current_time!r} s failed: {exc}", support.fault_of_exception(exc))
-            return False
-        self._publish(current_time + step_size)
-        return True
+            return None
