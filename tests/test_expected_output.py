@@ -65,3 +65,23 @@ def test_fmus_reproduce_expected_output(fmus, name):
     with CoSimulation(read_ssd(SSP_DIR / "comanip.ssd"), options) as sim:
         got = sim.run()
     _compare(got, name)
+
+
+TRAJECTORY = json.loads((DATA / "trajectory_10s.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(TRAJECTORY["cases"]))
+def test_core_keeps_the_10s_trajectory(name):
+    """The whole 10 s paper run (both modes) within 1e-12 m and rad of the one pinned by trajectory_10s.json's
+    commit (the implementation before issue 26's rewrite for speed): a rewrite changes the last bits only."""
+    case = TRAJECTORY["cases"][name]
+    want = np.loadtxt(DATA / case["file"], delimiter=",", skiprows=1)
+    got = simulate_closed_loop(stop_time=TRAJECTORY["stop_time_s"], h=TRAJECTORY["h_s"],
+                               output_interval=TRAJECTORY["output_every"], mode=case["Controller.mode"])
+    assert want.shape == (len(got), len(TRAJECTORY["columns"]))
+    assert np.array_equal(got.time, want[:, 0])
+    for i, column in enumerate(TRAJECTORY["columns"][1:], start=1):
+        diff = np.abs(got[column] - want[:, i]).max()
+        assert diff <= TRAJECTORY["tolerance_m"], (name, column, diff)
+    # the pin is a trajectory that moves: the load travels about (0.2, -0.2) m
+    assert abs(want[-1, 1] - want[0, 1]) > 0.1 and abs(want[-1, 2] - want[0, 2]) > 0.1
