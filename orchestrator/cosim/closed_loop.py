@@ -7,6 +7,7 @@ outputs at t_k and the human's and controller's outputs that the plant holds ove
 samples at t_{k-1}, zero at k = 0).  The last row (t_N) repeats the held outputs.
 """
 
+import gc
 import itertools
 
 import numpy as np
@@ -17,7 +18,7 @@ from comanip.plant.parameters import make_human, make_plant
 
 from .results import Result
 
-__all__ = ["OUTPUTS", "column_names", "rows_array", "simulate_closed_loop", "split_parameters"]
+__all__ = ["OUTPUTS", "column_names", "simulate_closed_loop", "split_parameters"]
 
 # Each component's outputs in its interface table's order: the order in which the plant, the human model
 # and the controller return them, and the FMUs' (so the master's) column order.
@@ -66,9 +67,12 @@ def simulate_closed_loop(
     con = (0.0,) * len(CONTROLLER_OUTPUTS)
     in_flight = [con] * extra_delay  # the controller's outputs not yet applied (oldest first)
     rows = []  # per recorded step: the plant's outputs, the human's and the controller's held ones
+    blocks = []  # the rows so far as arrays: the floats go back to the allocator, the process stays small
     record = rows.extend
     human_step, ctrl_step, plant_step = human.step, ctrl.step, plant.step
     t = 0.0
+    gc_was_enabled = gc.isenabled()
+    gc.disable()  # the loop makes no cycles (as the master's): no collection over the growing rows
     try:
         for k in range(n):
             t = k * h
@@ -81,23 +85,31 @@ def simulate_closed_loop(
                 hum, con = new_hum, new_con
             if k % output_interval == 0:
                 record((po, hum, con))
+                if len(rows) >= CHUNK:
+                    blocks.append(rows_block(rows))
+                    rows.clear()
             po = plant_step(t, h, con[0], con[1], hum[0], hum[1])
             if jacobi:
                 hum, con = new_hum, new_con
     except ArithmeticError as exc:  # a fault of the loop (its ``fault``): when it happened [s], for the caller
         exc.time = t
         raise
+    finally:
+        if gc_was_enabled:
+            gc.enable()
     record((po, hum, con))
+    blocks.append(rows_block(rows))
     # t_k = k h for the recorded k (numpy's k * h is Python's, bit for bit), then t_N
     times = np.append(np.arange(0, n, output_interval) * h, n * h)
-    return Result(column_names(), rows_array(times, rows), {"scheme": scheme, "steps": n, "h": h})
+    return Result(column_names(), np.column_stack((times, np.concatenate(blocks))),
+                  {"scheme": scheme, "steps": n, "h": h})
 
 
-def rows_array(times, rows):
-    """The result's data: ``times`` [s] beside the rows, each the outputs of the plant, the human and the
-    controller as three tuples in ``rows`` (one flat list); one float array, a row per time."""
-    width = sum(len(v) for v in OUTPUTS.values())
-    data = np.empty((len(times), 1 + width))
-    data[:, 0] = times
-    data[:, 1:] = np.fromiter(itertools.chain.from_iterable(rows), float, len(times) * width).reshape(len(times), width)
-    return data
+CHUNK = 3 * 1024  # entries of ``rows`` (three per recorded step) converted at a time
+WIDTH = sum(len(v) for v in OUTPUTS.values())
+
+
+def rows_block(rows):
+    """The rows as one float array, a row per recorded step: ``rows`` holds, for each, the outputs of the plant,
+    the human and the controller as three tuples (one flat list)."""
+    return np.fromiter(itertools.chain.from_iterable(rows), float, len(rows) // 3 * WIDTH).reshape(-1, WIDTH)
