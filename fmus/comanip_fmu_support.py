@@ -154,7 +154,8 @@ class StepClock:
 
     def on_grid(self, t, step):
         """True for the common step, accepted without further checks: exactly h at exactly t_start + k h
-        (fixed step), or a positive step from where the last one ended (variable step)."""
+        (fixed step), or a positive step from where the last one ended (variable step).  (ComanipSlave._fast_step
+        has the same test inline.)"""
         h = self.h
         if h is not None:
             return step == h and t == self.t_start + self.k * h
@@ -564,8 +565,12 @@ class ComanipSlave(Fmi2Slave):
         fast = self._fast
         self.__dict__.update(zip(fast[0], inputs))
         clock = self.clock
-        if clock is not None and self.failed is None and clock.on_grid(current_time, step_size):
-            # do_step's hot path, inline: a step on the clock's grid
+        if clock is None or self.failed is not None:
+            return fast[2](self) if self.do_step(current_time, step_size) else None
+        h = clock.h
+        if (step_size == h and current_time == clock.t_start + clock.k * h) if h is not None else \
+                (0.0 < step_size < _INF and abs(current_time - clock.t_next) <= TIME_RTOL * step_size):
+            # do_step's hot path, inline: a step on the clock's grid (StepClock.on_grid, inline)
             if fast[3]:  # step_outputs' tuple is the outputs, in the shim's order
                 out = self.step_outputs(current_time, step_size)
                 ok = out is not None
