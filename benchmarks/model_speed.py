@@ -12,7 +12,8 @@ as pyproject.toml maps them) on PYTHONPATH, with this interpreter and its depend
 pythonfmu), and builds each side's FMUs into a folder of its own (``python -m comanip build``).
 
 It measures, for the paper scenario (estimate/scale, h = 0.1 ms, Gauss-Seidel) over ``--stop-time``
-seconds, the CPU time (and wall time) of
+seconds, the CPU time of the thread that runs it (``time.thread_time``: the FMUs run in it too) and the
+wall time of
 
 * the in-process closed loop (``simulate_closed_loop``: plant, human and controller, no FMI);
 * the co-simulation of the three FMUs through the master (``CoSimulation.run``),
@@ -56,9 +57,9 @@ else:
     from comanip.orchestrator.system.ssd import read_ssd
     sim = CoSimulation(read_ssd(SSP_DIR / "comanip.ssd"), MasterOptions(stop_time=stop))
     run, close = sim.run, sim.close
-c0, w0 = time.process_time(), time.perf_counter()
+c0, w0 = time.thread_time(), time.perf_counter()
 r = run()
-cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+cpu, wall = time.thread_time() - c0, time.perf_counter() - w0
 close()
 np.save(out, np.column_stack([r.time, r["Plant.x"], r["Plant.y"]]))
 print(json.dumps({"cpu_s": cpu, "wall_s": wall, "rows": len(r), "plant": comanip.plant.__file__}))
@@ -89,8 +90,9 @@ def import_root(tree, folder):
 class Side:
     def __init__(self, name, tree, work):
         self.name, self.tree = name, Path(tree).resolve()
+        # one BLAS thread: numpy's idle pool would otherwise spin beside the run on the same cores
         self.env = dict(os.environ, PYTHONPATH=str(import_root(self.tree, work / name / "import")),
-                        COMANIP_FMU_DIR=str(work / name / "fmus"))
+                        COMANIP_FMU_DIR=str(work / name / "fmus"), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
         self.out = work / name
         self.cpu = {"loop": [], "cosim": []}
         self.wall = {"loop": [], "cosim": []}
