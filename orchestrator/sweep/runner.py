@@ -37,6 +37,17 @@ __all__ = ["SweepOptions", "Plan", "prepare", "run_sweep", "execute", "SweepErro
 DEFAULT_RECYCLE_AFTER = 50  # points per worker process before its nanny restarts it
 WORKER_WAIT_S = 120.0  # how long to wait for the first worker of a cluster
 MAX_LOST = 3  # a point whose worker vanished this often while it was in flight is recorded as failed
+# The local cluster's workers wake their event loop less often.  Each wake-up takes the GIL from the point
+# being co-simulated in the worker's other thread: Dask's statistical profiler samples that thread's stack
+# every 10 ms, the loop's tick monitor runs every 20 ms, the memory monitor every 100 ms, the system monitor
+# every 500 ms.  Without the profiler and with the others at 1-5 s, a point on one worker costs ~7 % less
+# CPU (docs/sweep.md, "Execution").
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 LOG_ENV = "COMANIP_SWEEP_LOG"  # the local cluster's log level (default CRITICAL: quiet), e.g. INFO to see it work
 
 
@@ -265,10 +276,13 @@ def _client(options, stream):
         except (OSError, TimeoutError) as exc:
             raise SweepError(f"--scheduler {options.scheduler}: cannot connect ({exc})") from None
         return client, None
+    import dask
+
     n = options.workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
     level = os.environ.get(LOG_ENV, "CRITICAL").upper()
-    with warnings.catch_warnings():  # the scheduler's HTTP endpoint (loopback) moves off a busy 8787 by itself
-        warnings.filterwarnings("ignore", message="Port .* is already in use")
+    # WORKER_CONFIG: the nannies hand the configuration to the worker processes they start
+    with warnings.catch_warnings(), dask.config.set(WORKER_CONFIG):
+        warnings.filterwarnings("ignore", message="Port .* is already in use")  # the HTTP endpoint moves off 8787
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL))
     return Client(cluster), cluster
@@ -277,7 +291,7 @@ def _client(options, stream):
 def execute(plan, todo, options, on_row, stream=None, hooks=None):
     """Compute ``todo`` (tasks of ``plan``) on Dask; ``on_row(row)`` for each point's final row.
 
-    ``hooks`` (for the benchmark): {'on_start': f() when the workers are ready and the first points go out,
+    ``hooks`` (for the benchmark): {'on_start': f(client) when the workers are ready and the first points go out,
     'before_close': f(client) after the last point}.
 
     Returns {'workers': distinct worker processes used, 'restarts', 'retries', 'wall_s'}.
@@ -314,7 +328,7 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
         bar = _progress(len(todo), options, stream)
         hooks = hooks or {}
         if "on_start" in hooks:
-            hooks["on_start"]()
+            hooks["on_start"](client)
         counts = collections.Counter()
         queue = collections.deque((t, 1) for t in todo)
         assigned = collections.Counter()  # worker address -> points given to it in this process's life
