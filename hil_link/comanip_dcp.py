@@ -136,10 +136,12 @@ class DcpLink:
         The bridge's input and output names (the Controller's interface), in order.
     op_mode : OpMode
         NRT (lockstep) or SRT.
+    local_port : int
+        The master's own UDP port (0: a free one; DCPLib's example master uses a fixed one).
     """
 
     def __init__(self, host, port, timeout_s, mode, delay_steps, description, inputs, outputs, op_mode=OpMode.NRT,
-                 spin_s=None):
+                 spin_s=None, local_port=0):
         check_link_parameters(host, port, timeout_s, mode)
         self.target = f"{host}:{port}"
         self.timeout_s = float(timeout_s)
@@ -179,7 +181,7 @@ class DcpLink:
         self.h = num / den  # the slave's step: the host must use it
         kwargs = {} if spin_s is None else {"spin_s": spin_s}
         try:
-            self.master = Master(d, slave=(host, port), timeout_s=self.timeout_s, **kwargs)
+            self.master = Master(d, slave=(host, port), timeout_s=self.timeout_s, port=local_port, **kwargs)
         except DcpError as exc:
             raise LinkError(str(exc)) from None
         self.counters = self.master.counters
@@ -196,7 +198,12 @@ class DcpLink:
 
     # ------------------------------------------------------------------ life cycle
     def start(self, t_start):
-        """Register, configure (mode, delay_steps, t_start), prepare, configure; NRT: run.  Returns a summary dict."""
+        """Register, configure (mode, delay_steps, t_start), prepare, configure; NRT: run.  Returns a summary dict.
+
+        A Ctrl-C may end it anywhere (KeyboardInterrupt; the bridge closes the link): every moment of it is a
+        wait for the slave or on the way to one (orchestrator/cli/stops.py, the mark below).
+        """
+        _comanip_interruptible_wait = True  # noqa: F841
         m = self.master
         if "t_start" in self.parameters:
             self.parameters["t_start"] = float(t_start)
@@ -215,6 +222,7 @@ class DcpLink:
 
     def step(self, k, t, h, q1, q2, dq1, dq2):
         """The slave's outputs (in ``outputs`` order) for the inputs sampled at step k, time t [s]."""
+        _comanip_interruptible_wait = True  # noqa: F841 - a Ctrl-C may end it anywhere (see start)
         m = self.master
         values = m.inputs
         values["q1"], values["q2"], values["dq1"], values["dq2"] = q1, q2, dq1, dq2
