@@ -71,7 +71,13 @@ class ArmPlant:
 
     def reset(self):
         self.set_state(*self.q0, *self.dq0)
-        self.exerted = (0.0, 0.0)  # mean force of the arm on the load over the last step [N] (none yet)
+        self._outputs = None  # the last step's outputs (none yet)
+
+    @property
+    def exerted(self):
+        """The mean force of the arm on the load over the last step, F_load [N] ((0, 0) before the first)."""
+        out = self._outputs
+        return (0.0, 0.0) if out is None else out[7:9]
 
     def set_state(self, th1, th2, dth1, dth2):
         """Put the arm at q = (th1, th2) [rad], q' = (dth1, dth2) [rad/s]; the pose's terms follow."""
@@ -80,7 +86,7 @@ class ArmPlant:
         # q, q', the pose's sines and cosines, the load's position (x, y) and velocity x' = J q' (eq. 35)
         self._pose = (th1, th2, dth1, dth2, s1, c1, s2, c2, l1 * c1 + l2 * c2, l1 * s1 + l2 * s2,
                       -l1 * s1 * dth1 - l2 * s2 * dth2, l1 * c1 * dth1 + l2 * c2 * dth2)
-        self._mass_next = None  # (t, A's mass terms at t) of the last stage, for the next step's first
+        self._mass_next = None  # (t, A's mass terms a11, a22, k_m, a11 a22 at t) of the last stage, for the next step
 
     @property
     def state(self):
@@ -155,7 +161,7 @@ class ArmPlant:
                 # A's entries that depend on m only, a11 = M11 + m l1^2, a22 = M22 + m l2^2, k_m = k + m l1 l2,
                 # and a11 a22 of det A = a11 a22 - (k_m cd)^2: at the stage times ts, ts + dt/2, ts + dt
                 if known is not None and known[0] == ts:
-                    a11, a22, km, p = known[1]
+                    _, a11, a22, km, p = known
                 else:
                     m = mass(ts)
                     a11, a22, km = m11 + m * l11, m22 + m * l22, k + m * l12
@@ -212,7 +218,7 @@ class ArmPlant:
                 q2 += sixth * (w2 + 2.0 * (y2 + r2) + e2)
                 w1 += sixth * (u1 + 2.0 * (u2 + u3) + u4)
                 w2 += sixth * (v1 + 2.0 * (v2 + v3) + v4)
-                known = (ts + dt, (a11e, a22e, kme, pe))
+                known = (ts + dt, a11e, a22e, kme, pe)
             if n > 1:  # the step's own mid-point and end (the substeps' times are t + i dt)
                 m_mid, m_end = mass(t + 0.5 * h), mass(t + h)
             s1, c1 = sin(q1), cos(q1)  # sin(inf) raises ValueError
@@ -226,9 +232,8 @@ class ArmPlant:
         self._pose = (q1, q2, w1, w2, s1, c1, s2, c2, x, y, vx, vy)
         self._mass_next = known
         # F_arm = m x'' - F_H, the step's mean
-        fax, fay = m_mid * (vx - vx0) / h - fx, m_mid * (vy - vy0) / h - fy
-        self.exerted = (fax, fay)
-        return (q1, q2, w1, w2, x, y, m_end, fax, fay)
+        self._outputs = out = (q1, q2, w1, w2, x, y, m_end, m_mid * (vx - vx0) / h - fx, m_mid * (vy - vy0) / h - fy)
+        return out
 
     @staticmethod
     def _check_finite(t, q1, q2, w1, w2):
