@@ -34,7 +34,8 @@ def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=Tru
     the component's index.  rec: the address of the next result row's first output.
     pace: the real-time variant, step k starts at wall0 + k step_ns on ``clock``
     (nanoseconds): it sleeps while the start is more than ``sleep_above`` ns away, then
-    spins, and records each step's lateness [ns] (docs/real-time.md).  contiguous: the
+    spins, and records each step's lateness [ns] (docs/real-time.md); a run that completes
+    returns at the end of its last step, wall0 + k_to step_ns, not before.  contiguous: the
     row is one copy of the outputs array (else ``row_values()`` builds it).
     """
     lines = [
@@ -111,6 +112,12 @@ def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=Tru
     ]
     if progress_every:
         lines += [f"        if k % {progress_every} == 0:", "            progress(k, n_steps)"]
+    if pace:  # the last step lasts its h too: a paced run ends at t_n's deadline, never ahead of the wall clock
+        lines += [
+            "    due = wall0 + k_to * step_ns",
+            "    while clock() < due:",
+            "        pass",
+        ]
     lines.append("    return (k_to, None, 0, rec)")
     return "\n".join(lines) + "\n"
 
