@@ -414,7 +414,7 @@ def test_real_time_run_is_paced(fmus, tmp_path):
     assert out.returncode == 0, out.stderr
     m = strict_json(tmp_path / "metrics.json")["es"]
     assert m["steps"] == 500 and isinstance(m["overruns"], int) and isinstance(m["max_lag_s"], float)
-    assert m["wall_time_s"] >= 499 * 1e-4  # paced: step k starts at its deadline k h (the last, k = 499), never earlier
+    assert m["wall_time_s"] >= 500 * 1e-4  # paced: step k starts at its deadline k h; the run ends at n h
 
 
 def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):

@@ -263,7 +263,7 @@ def test_real_time_run_reports_overruns_in_metrics(target, tmp_path):
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())["es"]
     assert isinstance(metrics["overruns"], int) and 0 <= metrics["overruns"] <= metrics["steps"] == 1000
-    assert metrics["wall_time_s"] >= 999 * 1e-4  # paced: step k starts at its deadline k h, never earlier
+    assert metrics["wall_time_s"] >= 1000 * 1e-4  # paced: step k starts at its deadline k h; the run ends at n h
 
 
 def test_the_controller_parameters_are_not_the_bridges():
