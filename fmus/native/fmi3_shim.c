@@ -79,34 +79,19 @@ static int ensure_inner(void)
     if (!ensure_python()) {
         return 0;
     }
-    Dl_info info;
-    if (!dladdr((void *)&ensure_inner, &info) || info.dli_fname == NULL) {
-        snprintf(shim_load_error, sizeof shim_load_error, "cannot locate the FMU binary itself");
-        return 0;
-    }
-    /* <dir>/<id>.so -> <dir>/<id>.pythonfmu3.so */
-    char path[4096];
-    size_t n = strlen(info.dli_fname);
-    if (n < 3 || n + 16 >= sizeof path) {
-        snprintf(shim_load_error, sizeof shim_load_error, "unexpected FMU binary path %s", info.dli_fname);
-        return 0;
-    }
-    memcpy(path, info.dli_fname, n - 3);
-    strcpy(path + n - 3, ".pythonfmu3.so");
-    /* RTLD_NODELETE: the wrapper owns a Python thread state; never unmap it under a live interpreter. */
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+    const char *self_path = NULL;
+    void *lib = open_wrapper(".pythonfmu3.so", &self_path);
     if (lib == NULL) {
-        snprintf(shim_load_error, sizeof shim_load_error, "cannot load %s: %s", path, dlerror());
         return 0;
     }
 #define LOAD_POINTER(f)                                                                  \
     p_##f = (f##TYPE *)dlsym(lib, #f);                                                   \
     if (p_##f == NULL) {                                                                 \
-        snprintf(shim_load_error, sizeof shim_load_error, "%s lacks %s", path, #f);      \
+        snprintf(shim_load_error, sizeof shim_load_error, "the wrapper lacks %s", #f);   \
         return 0;                                                                        \
     }
     INNER_FUNCTIONS(LOAD_POINTER)
-    release_python_state_at_exit_of(lib, info.dli_fname); /* before any instance makes a PyState */
+    release_python_state_at_exit_of(lib, self_path); /* before any instance makes a PyState */
     inner_lib = lib;
     return 1;
 }

@@ -5,7 +5,8 @@
  * std::shared_ptr<PyState> released by finalizePythonInterpreter(); the same two files serve both:
  *
  *   load_libpython.c  libpython for native hosts, the embedded interpreter configured (PyConfig);
- *   process_exit.c    the wrapper's PyState released once at exit, and "Python gone" for late calls.
+ *   process_exit.c    the wrapper's PyState released once at exit, and "Python gone" for late calls;
+ *   wrapper_library.c the wrapper's own binary beside the FMU's, opened.
  */
 #ifndef COMANIP_PYTHON_HOST_H
 #define COMANIP_PYTHON_HOST_H
@@ -18,5 +19,9 @@ int ensure_python(void); /* 0 with shim_load_error set if libpython cannot be ha
 void release_python_state_at_exit_of(void *wrapper, const char *self_path);
 int python_released(void); /* the shim's exit handler has run */
 int python_gone(void);     /* ... or the interpreter is finalised or finalising: no call may reach Python */
+
+/* ---- wrapper_library.c */
+/* <dir>/<id>.so's <dir>/<id><suffix>, opened (NULL with shim_load_error set); *self_path: <dir>/<id>.so */
+void *open_wrapper(const char *suffix, const char **self_path);
 
 #endif
