@@ -599,6 +599,11 @@ def _set_plan(slave, vrs):
     return tuple(names), (setters, tuple(fixed), refusal)
 
 
+def shown_vr(vr):
+    """A value reference as the host gave it: an unsigned 32-bit number (pythonfmu3 hands it on signed)."""
+    return vr % 2**32 if isinstance(vr, int) else vr
+
+
 def setting_refusal(var, vr, cls, type_name):
     """Why a host may never set ``var`` (value reference ``vr``) through fmi2Set<type_name>, or None.
 
@@ -606,7 +611,7 @@ def setting_refusal(var, vr, cls, type_name):
     Whether a fixed parameter may be set depends on the FMU's state: ``late_refusal``.
     """
     if var is None:
-        return f"{FMI}Set{type_name}: no variable has valueReference {vr}; nothing was set"
+        return f"{FMI}Set{type_name}: no variable has valueReference {shown_vr(vr)}; nothing was set"
     if not isinstance(var, cls) or var.setter is None:
         return f"{FMI}Set{type_name}: {var.name} (valueReference {vr}) is not a settable {type_name}; nothing was set"
     if var.causality not in (Fmi2Causality.input, Fmi2Causality.parameter):
@@ -1024,7 +1029,36 @@ if FMI_VERSION == 3:  # pythonfmu3's names of the same calls, and its answer to 
 
     _do_step_fmi3.__doc__ = _do_step_rules.__doc__
     ComanipSlave.do_step = _do_step_fmi3
-    ComanipSlave.get_float64 = fast_get_real
+    def _checked_get(get, type_name, zero):
+        """fmi3Get<type_name> through ``get``; an unknown value reference or one of another type is refused
+        with fmi3Error and a message naming it (pythonfmu3 would raise: fmi3Fatal), and reads as ``zero``."""
+
+        def checked(self, vrs):
+            try:
+                return get(self, vrs)
+            except (KeyError, TypeError):
+                for vr in vrs:
+                    var = self.vars.get(vr)
+                    if var is None:
+                        self.error(f"fmi3Get{type_name}: no variable has valueReference {shown_vr(vr)}; nothing was "
+                                   "read")
+                        break
+                    if not isinstance(var, _GET_TYPES[type_name]):
+                        self.error(f"fmi3Get{type_name}: valueReference {vr} ({var.name}) is not a {type_name}; "
+                                   "nothing was read")
+                        break
+                else:
+                    raise
+                return [zero] * len(vrs)
+
+        checked.__name__ = checked.__qualname__ = f"get_{type_name.lower()}"
+        return checked
+
+    _GET_TYPES = {"Float64": Real, "Int32": Integer, "Boolean": Boolean, "String": String}
+    ComanipSlave.get_float64 = _checked_get(fast_get_real, "Float64", 0.0)
+    ComanipSlave.get_int32 = _checked_get(Fmi2Slave.get_int32, "Int32", 0)
+    ComanipSlave.get_boolean = _checked_get(Fmi2Slave.get_boolean, "Boolean", False)
+    ComanipSlave.get_string = _checked_get(Fmi2Slave.get_string, "String", "")
     ComanipSlave.set_float64 = fast_set_real
     ComanipSlave.set_int32 = ComanipSlave.set_integer
     ComanipSlave.time = property(ComanipSlave.current_time)  # the independent variable, read like any other

@@ -153,6 +153,40 @@ def test_refusal_messages_name_fmi3_calls(fmus3, tmp_path):
         fmu.freeInstance()
 
 
+@pytest.mark.parametrize("name", ["ComanipPlant", "ComanipController"])
+def test_unknown_or_mistyped_value_references_are_fmi3_error_naming_them(fmus3, tmp_path, name):
+    """As in FMI 2.0 (issue 23, defect 7): fmi3Error and a message naming the value reference, never pythonfmu3's
+    fmi3Fatal; the instance stays usable."""
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi3 import fmi3Error
+
+    messages = []
+    fmu, vr = _instance(fmus3[name], tmp_path, messages)
+    real = next(n for n in ("tau1", "x") if n in vr)
+    try:
+        calls = [(fmu.getFloat64, [99999], b"fmi3GetFloat64: no variable has valueReference 99999"),
+                 (fmu.getInt32, [99999], b"fmi3GetInt32: no variable has valueReference 99999"),
+                 (fmu.getBoolean, [2**32 - 1], b"no variable has valueReference 4294967295"),
+                 (fmu.getString, [99999], b"fmi3GetString: no variable has valueReference 99999"),
+                 (lambda refs: fmu.setFloat64(refs, [1.0]), [99999],
+                  b"fmi3SetFloat64: no variable has valueReference 99999; nothing was set"),
+                 (lambda refs: fmu.setInt32(refs, [1]), [2**32 - 1], b"no variable has valueReference 4294967295"),
+                 (fmu.getInt32, [vr[real]], f"fmi3GetInt32: valueReference {vr[real]} ({real}) is not a "
+                                            "Int32".encode())]
+        for call, refs, words in calls:
+            with pytest.raises(FMICallException) as refused:
+                call(refs)
+            assert refused.value.status == fmi3Error, words
+            assert words in messages[-1][2] and messages[-1][1] == b"comanip.call", messages[-1]
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, H)  # still usable
+        assert len(fmu.getFloat64([vr[real]])) == 1
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+
+
 def test_refused_set_is_fmi3_error_through_the_shim(fmus3, tmp_path):
     """pythonfmu3 answers fmi3OK for a call in which the slave logged an error; comanip's FMI 3.0 shim makes it
     fmi3Error: setting an output, and a fixed parameter after initialisation, are refused and change nothing."""
