@@ -99,11 +99,12 @@ PRIVATE_INIT = ('"""comanip as this FMU carries it: private copies of the sub-pa
 SHIM_DIR = FMU_SOURCES / "native"  # the shim's sources, one file per job (fmi2_shim.h says which)
 SHIM_SOURCES = tuple(SHIM_DIR / name for name in ("fmi2_api.c", "truthful_status.c", "load_libpython.c",
                                                    "process_exit.c", "resource_location.c", "fmi2_table.c",
-                                                   "state_machine.c", "direct_path.c", "wrapper_library.c"))
-# what the FMI 2.0 and 3.0 shims share: load_libpython.c, process_exit.c, wrapper_library.c
+                                                   "state_machine.c", "direct_path.c", "wrapper_library.c",
+                                                   "folder_alias.c"))
+# what the FMI 2.0 and 3.0 shims share: load_libpython.c, process_exit.c, wrapper_library.c, folder_alias.c
 SHARED_HEADER = SHIM_DIR / "python_host.h"
 SHIM3_SOURCES = tuple(SHIM_DIR / name for name in ("fmi3_shim.c", "load_libpython.c", "process_exit.c",
-                                                    "wrapper_library.c"))
+                                                    "wrapper_library.c", "folder_alias.c"))
 TABLE = "resources/comanip_fmi2_table.txt"  # the shim's table of the GUID and the variables (fmi2_table.c)
 SHIM_HEADER = SHIM_DIR / "fmi2_shim.h"
 

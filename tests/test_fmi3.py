@@ -8,7 +8,10 @@ message the FMI 2.0 FMU gives; and the paper scenario through comanip's master i
 run bit for bit in both schemes.
 """
 
+import os
 import shutil
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -22,6 +25,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 from comanip import ssp
+from tests.test_fmu_robustness import FOLDERS
 
 pytest.importorskip("pythonfmu3", reason="the FMI 3.0 FMUs are built with pythonfmu3 (pip install pythonfmu3)")
 
@@ -362,3 +366,42 @@ def test_fmu_state_saved_and_restored(fmus3, tmp_path, name):
     finally:
         fmu.terminate()
         fmu.freeInstance()
+
+
+PATH_CHILD3 = r"""
+import os, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
+folder, fmus = os.fsencode(sys.argv[1]), sys.argv[2:]
+for fmu in fmus:
+    md = read_model_description(fmu)
+    name = md.coSimulation.modelIdentifier
+    d = extract(fmu, unzipdir=os.fsdecode(os.path.join(folder, os.fsencode(name))))
+    s = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=name, instanceName="i")
+    s.instantiate()
+    s.enterInitializationMode(startTime=0.0)
+    s.exitInitializationMode()
+    for k in range(3):
+        s.doStep(currentCommunicationPoint=k * 1e-4, communicationStepSize=1e-4)  # raises on fmi3Error
+    s.terminate()
+    s.freeInstance()
+    print("ok", name, flush=True)
+"""
+
+
+# fmpy's FMI 3.0 instantiate encodes the resource path as UTF-8: it cannot pass a folder name that is not
+FOLDERS3 = [f for f in FOLDERS if f.encode("utf-8", "replace").decode("utf-8") == f]
+
+
+@pytest.mark.parametrize("folder", FOLDERS3, ids=[repr(f) for f in FOLDERS3])
+def test_every_fmi3_fmu_runs_unpacked_under_any_folder_name(fmus3, tmp_path, folder):
+    """As the FMI 2.0 FMUs (tests/test_fmu_robustness.py): pythonfmu3 makes every "%20" a space (it found no
+    class and the host waited), and cannot take a path that is not UTF-8; the FMI 3.0 shim hands it such a
+    folder as /proc/self/fd/<n> (folder_alias.c)."""
+    where = os.path.join(os.fsencode(tmp_path), os.fsencode(folder))
+    os.makedirs(where)
+    names = sorted(fmus3)
+    proc = subprocess.run([sys.executable, "-c", PATH_CHILD3, where, *(str(fmus3[n]) for n in names)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"exit {proc.returncode}:\n{proc.stdout}\n{proc.stderr[-3000:]}"
+    assert proc.stdout.split() == [w for n in names for w in ("ok", n)]

@@ -21,6 +21,7 @@
  *   direct_path.c        the hot calls (fmi2SetReal, fmi2GetReal, fmi2DoStep) served
  *                        without pythonfmu's per-call overhead;
  *   wrapper_library.c    pythonfmu's own binary beside the FMU's, opened (shared with FMI 3.0);
+ *   folder_alias.c       a folder's path the wrapper can take (shared with FMI 3.0);
  *
  * and fmi2_api.c, the FMI 2.0 functions themselves, which load the wrapper and
  * call the others.  Build (comanip.orchestrator.fmu_build): the .c files of SHIM_SOURCES,
@@ -68,7 +69,7 @@ fmi2Status shim_refuse(Shim *s, const char *category, const char *format, ...)
 void host_refuse(const fmi2CallbackFunctions *functions, fmi2String instanceName, const char *category,
                  const char *format, ...) __attribute__((format(printf, 4, 5)));
 
-/* ---- load_libpython.c, process_exit.c, wrapper_library.c: python_host.h (shared with the FMI 3.0 shim) */
+/* ---- load_libpython.c, process_exit.c, wrapper_library.c, folder_alias.c: python_host.h (shared with FMI 3.0) */
 
 /* ---- resource_location.c */
 /* The resources folder fmuResourceLocation names (into dir) and what pythonfmu's wrapper must get for

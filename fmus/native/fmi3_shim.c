@@ -194,7 +194,30 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     s->env = instanceEnvironment;
     s->log = logMessage;
     s->logging_on = loggingOn;
-    s->inner = p_fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible, fmi3True,
+    const char *path = resourcePath;
+    char plain[4096], given[4096];
+    if (resourcePath != NULL) { /* a path the wrapper can take (folder_alias.c): "%20" in it, not UTF-8 */
+        size_t n = strlen(resourcePath);
+        if (n >= sizeof given) {
+            host_error(logMessage, instanceEnvironment, "%s: the resources folder's path is too long",
+                       instanceName ? instanceName : "");
+            free(s);
+            return NULL;
+        }
+        memcpy(given, resourcePath, n + 1);
+        while (n > 1 && given[n - 1] == '/') {
+            given[--n] = '\0';
+        }
+        char why[1024];
+        if (!path_for_wrapper(given, plain, sizeof plain - 1, "fmi3InstantiateCoSimulation", why, sizeof why)) {
+            host_error(logMessage, instanceEnvironment, "%s: %s", instanceName ? instanceName : "", why);
+            free(s);
+            return NULL;
+        }
+        strcat(plain, "/"); /* FMI 3.0: the path ends with a separator */
+        path = plain;
+    }
+    s->inner = p_fmi3InstantiateCoSimulation(instanceName, instantiationToken, path, visible, fmi3True,
                                              eventModeUsed, earlyReturnAllowed, requiredIntermediateVariables,
                                              nRequiredIntermediateVariables, s, shim_logger, intermediateUpdate);
     if (s->inner == NULL) {

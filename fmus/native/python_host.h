@@ -6,7 +6,8 @@
  *
  *   load_libpython.c  libpython for native hosts, the embedded interpreter configured (PyConfig);
  *   process_exit.c    the wrapper's PyState released once at exit, and "Python gone" for late calls;
- *   wrapper_library.c the wrapper's own binary beside the FMU's, opened.
+ *   wrapper_library.c the wrapper's own binary beside the FMU's, opened;
+ *   folder_alias.c    a resources folder's path the wrappers can take (/proc/self/fd/<n> where not).
  */
 #ifndef COMANIP_PYTHON_HOST_H
 #define COMANIP_PYTHON_HOST_H
@@ -23,5 +24,10 @@ int python_gone(void);     /* ... or the interpreter is finalised or finalising:
 /* ---- wrapper_library.c */
 /* <dir>/<id>.so's <dir>/<id><suffix>, opened (NULL with shim_load_error set); *self_path: <dir>/<id>.so */
 void *open_wrapper(const char *suffix, const char **self_path);
+
+/* ---- folder_alias.c */
+/* dir, or /proc/self/fd/<n> of it where the wrappers cannot take dir ("%20" in it, not UTF-8), into out;
+ * 0 with the reason (naming call) in why. */
+int path_for_wrapper(const char *dir, char *out, size_t size, const char *call, char *why, size_t why_size);
 
 #endif

@@ -1,8 +1,6 @@
 #ifndef _GNU_SOURCE
 #define _GNU_SOURCE
 #endif
-#include <fcntl.h>
-#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -35,9 +33,8 @@
  * which the wrapper turns back into exactly that path.  Two paths cannot go that way: one
  * with "%20" in it (the wrapper would make it a space) and one that is not UTF-8 (Python's
  * sys.path and the slave's "resources" are made with PyUnicode_FromString / "s", which
- * fail on it).  Those get /proc/self/fd/<n> of the folder, opened once per folder and kept
- * open for the life of the process (Python keeps the path in sys.path and in the modules'
- * __file__).  Before calling the wrapper the shim checks that the folder holds
+ * fail on it).  Those get /proc/self/fd/<n> of the folder (folder_alias.c, shared with the FMI 3.0
+ * shim).  Before calling the wrapper the shim checks that the folder holds
  * slavemodule.txt and the script it names; if not, fmi2Instantiate logs why and returns
  * NULL instead of crashing. */
 
@@ -93,40 +90,6 @@ static int is_directory(const char *path)
 {
     struct stat st;
     return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
-}
-
-/* Strict UTF-8 as Python decodes it (no overlong forms, no surrogates, at most U+10FFFF). */
-static int valid_utf8(const char *text)
-{
-    const unsigned char *s = (const unsigned char *)text;
-    while (*s) {
-        unsigned c = *s;
-        int extra;
-        unsigned min;
-        if (c < 0x80) {
-            ++s;
-            continue;
-        } else if ((c & 0xE0) == 0xC0) {
-            extra = 1, min = 0x80, c &= 0x1F;
-        } else if ((c & 0xF0) == 0xE0) {
-            extra = 2, min = 0x800, c &= 0x0F;
-        } else if ((c & 0xF8) == 0xF0) {
-            extra = 3, min = 0x10000, c &= 0x07;
-        } else {
-            return 0;
-        }
-        for (int i = 1; i <= extra; ++i) {
-            if ((s[i] & 0xC0) != 0x80) {
-                return 0;
-            }
-            c = (c << 6) | (s[i] & 0x3F);
-        }
-        if (c < min || c > 0x10FFFF || (c >= 0xD800 && c <= 0xDFFF)) {
-            return 0;
-        }
-        s += extra + 1;
-    }
-    return 1;
 }
 
 /* The resources folder that fmuResourceLocation names, into dir; 0 with the reason in why. */
@@ -213,70 +176,18 @@ static int slave_script_present(const char *dir, char *why, size_t why_size)
     return 1;
 }
 
-static pthread_mutex_t alias_lock = PTHREAD_MUTEX_INITIALIZER;
-
-/* /proc/self/fd/<n> of dir, the descriptor opened once per folder and never closed. */
-static int folder_alias(const char *dir, char *alias, size_t size, char *why, size_t why_size)
-{
-    static struct {
-        dev_t dev;
-        ino_t ino;
-        int fd;
-    } known[64];
-    static int n_known = 0;
-    struct stat st;
-    if (stat(dir, &st) != 0) {
-        snprintf(why, why_size, "fmi2Instantiate: cannot stat %s", dir);
-        return 0;
-    }
-    int fd = -1;
-    pthread_mutex_lock(&alias_lock);
-    for (int i = 0; i < n_known; ++i) {
-        if (known[i].dev == st.st_dev && known[i].ino == st.st_ino) {
-            fd = known[i].fd;
-        }
-    }
-    if (fd < 0 && n_known < (int)(sizeof known / sizeof known[0])) {
-        fd = open(dir, O_PATH | O_DIRECTORY | O_CLOEXEC);
-        if (fd >= 0) {
-            known[n_known].dev = st.st_dev;
-            known[n_known].ino = st.st_ino;
-            known[n_known].fd = fd;
-            ++n_known;
-        }
-    }
-    int full = n_known == (int)(sizeof known / sizeof known[0]);
-    pthread_mutex_unlock(&alias_lock);
-    if (fd < 0) {
-        snprintf(why, why_size, "fmi2Instantiate: cannot open the resources folder %s%s", dir,
-                 full ? " (the shim keeps at most 64 such folders open per process)" : "");
-        return 0;
-    }
-    snprintf(alias, size, "/proc/self/fd/%d", fd);
-    if (!is_directory(alias)) {
-        snprintf(why, why_size, "fmi2Instantiate: the resources folder's path %s cannot be passed to pythonfmu "
-                                "(it has \"%%20\" in it, or is not UTF-8) and /proc is not mounted", dir);
-        return 0;
-    }
-    return 1;
-}
-
 /* What the wrapper gets: "file://" + a path that it turns back into the resources folder (dir). */
 int location_for_wrapper(const char *location, char *out, size_t size, char *dir, size_t dir_size, char *why,
                          size_t why_size)
 {
-    char alias[64];
+    char alias[4096];
     if (!resource_folder(location, dir, dir_size, why, why_size) || !slave_script_present(dir, why, why_size)) {
         return 0;
     }
-    const char *path = dir;
-    if (strstr(dir, "%20") != NULL || !valid_utf8(dir)) {
-        if (!folder_alias(dir, alias, sizeof alias, why, why_size)) {
-            return 0;
-        }
-        path = alias;
+    if (!path_for_wrapper(dir, alias, sizeof alias, "fmi2Instantiate", why, why_size)) {
+        return 0;
     }
-    if (snprintf(out, size, "file://%s", path) >= (int)size) {
+    if (snprintf(out, size, "file://%s", alias) >= (int)size) {
         snprintf(why, why_size, "fmi2Instantiate: the resources folder's path is too long");
         return 0;
     }
