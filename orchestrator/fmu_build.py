@@ -172,38 +172,28 @@ def _compile_shim(shim, fmi):
         raise BuildError(f"compiling the FMU shim ({SHIM_DIR}) failed: {errors[:1]}")
 
 
-def _install_shim3(fmu, model_identifier, workdir):
-    """Rewrite an FMI 3.0 ``fmu``: pythonfmu3's x86_64-linux binary -> <id>.pythonfmu3.so, the compiled FMI 3.0
-    shim (fmus/native/fmi3_shim.c) -> <id>.so."""
+# per FMI version: the wrapper's platform folder, and the name its binary gets beside the shim
+_WRAPPER_BINARY = {2: ("binaries/linux64", "pythonfmu"), 3: ("binaries/x86_64-linux", "pythonfmu3")}
+
+
+def _install_shim(fmu, model_identifier, workdir, fmi=2):
+    """Rewrite ``fmu``: the wrapper's Linux binary (pythonfmu's, or pythonfmu3's for ``fmi`` 3) -> <id>.<wrapper>.so,
+    the compiled shim (fmus/native; fmi3_shim.c for FMI 3.0) -> <id>.so; FMI 2.0 also gets the shim's table."""
     shim = Path(workdir) / f"{model_identifier}.so"
-    _compile_shim(shim, 3)
-    binary = f"binaries/x86_64-linux/{model_identifier}.so"
+    _compile_shim(shim, fmi)
+    folder, wrapper = _WRAPPER_BINARY[fmi]
+    binary = f"{folder}/{model_identifier}.so"
     rewritten = Path(workdir) / "with_shim.fmu"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
+        table = fmi2_table(src.read("modelDescription.xml")) if fmi == 2 else None  # before the entries are renamed
         for item in src.infolist():
             data = src.read(item.filename)
             if item.filename == binary:
-                item.filename = f"binaries/x86_64-linux/{model_identifier}.pythonfmu3.so"
+                item.filename = f"{folder}/{model_identifier}.{wrapper}.so"
             dst.writestr(item, data, compress_type=zipfile.ZIP_DEFLATED)
         dst.write(shim, binary)
-    return rewritten
-
-
-def _install_shim(fmu, model_identifier, workdir):
-    """Rewrite ``fmu``: pythonfmu's linux64 binary -> <id>.pythonfmu.so, the compiled shim -> <id>.so."""
-    shim = Path(workdir) / f"{model_identifier}.so"
-    _compile_shim(shim, 2)
-    binary = f"binaries/linux64/{model_identifier}.so"
-    rewritten = Path(workdir) / "with_shim.fmu"
-    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
-        table = fmi2_table(src.read("modelDescription.xml"))
-        for item in src.infolist():
-            data = src.read(item.filename)
-            if item.filename == binary:
-                item.filename = f"binaries/linux64/{model_identifier}.pythonfmu.so"
-            dst.writestr(item, data, compress_type=zipfile.ZIP_DEFLATED)
-        dst.write(shim, binary)
-        dst.writestr(TABLE, table, compress_type=zipfile.ZIP_DEFLATED)
+        if table is not None:
+            dst.writestr(TABLE, table, compress_type=zipfile.ZIP_DEFLATED)
     return rewritten
 
 
@@ -325,7 +315,7 @@ def build_fmu(spec, out_dir, force=False, fmi=2):
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
             raise BuildError(f"building {spec.model_identifier} from fmus/{spec.script} failed: {tail[0]}")
         if sys.platform.startswith("linux"):
-            built = (_install_shim if fmi == 2 else _install_shim3)(built, spec.model_identifier, tmp)
+            built = _install_shim(built, spec.model_identifier, tmp, fmi)
         tmp_target = target.with_suffix(f".fmu.tmp-{os.getpid()}")
         shutil.copy2(built, tmp_target)
         os.replace(tmp_target, target)
