@@ -565,8 +565,10 @@ def _get_plan(slave, vrs):
     names = []
     for vr in vrs:
         var = slave.vars.get(vr)
-        if not isinstance(var, Real):
-            raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
+        if not isinstance(var, Real):  # refused (fmi2Error / fmi3Error through the shim), every time it is asked
+            message = f"{FMI}Get{REAL}: {get_refusal(var, vr, REAL)}; nothing was read"
+            zeros = (0.0,) * len(vrs)
+            return lambda s: (s.error(message), zeros)[1]
         names.append(var.name)
     getter = operator.attrgetter(*names)
     return getter if len(names) > 1 else (lambda s: (getter(s),))
@@ -597,6 +599,13 @@ def _set_plan(slave, vrs):
     if not setters and refusal is None:
         return tuple(names), None
     return tuple(names), (setters, tuple(fixed), refusal)
+
+
+def get_refusal(var, vr, type_name):
+    """Why ``vr`` (its variable ``var``, or None) cannot be read as a ``type_name``: the message's middle part."""
+    if var is None:
+        return f"no variable has valueReference {shown_vr(vr)}"
+    return f"valueReference {shown_vr(vr)} ({var.name}) is not a {type_name}"
 
 
 def shown_vr(vr):
@@ -1030,8 +1039,9 @@ if FMI_VERSION == 3:  # pythonfmu3's names of the same calls, and its answer to 
     _do_step_fmi3.__doc__ = _do_step_rules.__doc__
     ComanipSlave.do_step = _do_step_fmi3
     def _checked_get(get, type_name, zero):
-        """fmi3Get<type_name> through ``get``; an unknown value reference or one of another type is refused
-        with fmi3Error and a message naming it (pythonfmu3 would raise: fmi3Fatal), and reads as ``zero``."""
+        """fmi3Get<type_name> through pythonfmu3's ``get``: an unknown value reference or one of another type is
+        refused with fmi3Error and a message naming it (pythonfmu3 would raise: fmi3Fatal), and reads as ``zero``.
+        (fmi3GetFloat64, the hot call, refuses in ``fast_get_real``'s plan instead.)"""
 
         def checked(self, vrs):
             try:
@@ -1039,23 +1049,16 @@ if FMI_VERSION == 3:  # pythonfmu3's names of the same calls, and its answer to 
             except (KeyError, TypeError):
                 for vr in vrs:
                     var = self.vars.get(vr)
-                    if var is None:
-                        self.error(f"fmi3Get{type_name}: no variable has valueReference {shown_vr(vr)}; nothing was "
-                                   "read")
-                        break
                     if not isinstance(var, _GET_TYPES[type_name]):
-                        self.error(f"fmi3Get{type_name}: valueReference {vr} ({var.name}) is not a {type_name}; "
-                                   "nothing was read")
-                        break
-                else:
-                    raise
-                return [zero] * len(vrs)
+                        self.error(f"fmi3Get{type_name}: {get_refusal(var, vr, type_name)}; nothing was read")
+                        return [zero] * len(vrs)
+                raise
 
         checked.__name__ = checked.__qualname__ = f"get_{type_name.lower()}"
         return checked
 
-    _GET_TYPES = {"Float64": Real, "Int32": Integer, "Boolean": Boolean, "String": String}
-    ComanipSlave.get_float64 = _checked_get(fast_get_real, "Float64", 0.0)
+    _GET_TYPES = {"Int32": Integer, "Boolean": Boolean, "String": String}
+    ComanipSlave.get_float64 = fast_get_real
     ComanipSlave.get_int32 = _checked_get(Fmi2Slave.get_int32, "Int32", 0)
     ComanipSlave.get_boolean = _checked_get(Fmi2Slave.get_boolean, "Boolean", False)
     ComanipSlave.get_string = _checked_get(Fmi2Slave.get_string, "String", "")
