@@ -84,13 +84,7 @@ static int ensure_inner(void)
     if (lib == NULL) {
         return 0;
     }
-#define LOAD_POINTER(f)                                                                  \
-    p_##f = (f##TYPE *)dlsym(lib, #f);                                                   \
-    if (p_##f == NULL) {                                                                 \
-        snprintf(shim_load_error, sizeof shim_load_error, "the wrapper lacks %s", #f);   \
-        return 0;                                                                        \
-    }
-    INNER_FUNCTIONS(LOAD_POINTER)
+    INNER_FUNCTIONS(LOAD_WRAPPER_POINTER)
     release_python_state_at_exit_of(lib, self_path); /* before any instance makes a PyState */
     inner_lib = lib;
     return 1;

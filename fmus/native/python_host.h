@@ -24,6 +24,14 @@ int python_gone(void);     /* ... or the interpreter is finalised or finalising:
 /* ---- wrapper_library.c */
 /* <dir>/<id>.so's <dir>/<id><suffix>, opened (NULL with shim_load_error set); *self_path: <dir>/<id>.so */
 void *open_wrapper(const char *suffix, const char **self_path);
+/* In a function returning int, with the wrapper's handle in `lib`: p_<f> = its function f, or return 0
+ * with shim_load_error set.  Used with each API file's list of the wrapper's functions (INNER_FUNCTIONS). */
+#define LOAD_WRAPPER_POINTER(f)                                                          \
+    p_##f = (f##TYPE *)dlsym(lib, #f);                                                   \
+    if (p_##f == NULL) {                                                                 \
+        snprintf(shim_load_error, sizeof shim_load_error, "the wrapper lacks %s", #f);   \
+        return 0;                                                                        \
+    }
 
 /* ---- folder_alias.c */
 /* dir, or /proc/self/fd/<n> of it where the wrappers cannot take dir ("%20" in it, not UTF-8), into out;
