@@ -25,7 +25,7 @@ import ctypes
 __all__ = ["loop_source", "compile_loop"]
 
 
-def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=True):
+def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=True, fmi3=()):
     """The Python source of ``loop(k_from, k_to, rec)`` for ``plan``; it returns (k, where, status, rec).
 
     plan: one entry per component in stepping order: (name, copies, sets, gets), with
@@ -36,7 +36,9 @@ def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=Tru
     (nanoseconds): it sleeps while the start is more than ``sleep_above`` ns away, then
     spins, and records each step's lateness [ns] (docs/real-time.md); a run that completes
     returns at the end of its last step, wall0 + k_to step_ns, not before.  contiguous: the
-    row is one copy of the outputs array (else ``row_values()`` builds it).
+    row is one copy of the outputs array (else ``row_values()`` builds it).  fmi3: the indices of FMI 3.0
+    components, whose C calls take what FMI 3.0 adds: fmi3Set/Get<Type> the values' count again, fmi3DoStep
+    four results by reference (``sr_<i>_0`` .. ``sr_<i>_3``, bound like the arrays).
     """
     lines = [
         "def loop(k_from, k_to, rec):",
@@ -80,18 +82,21 @@ def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=Tru
     def sets(i, name, kinds):
         out = []
         for kind in kinds:
+            count = f", nin_{i}_{kind}" if i in fmi3 else ""
             out += call(i, name, f"fmi2Set{kind}", f"set_{i}_{kind}(comp_{i}, invr_{i}_{kind}, nin_{i}_{kind}, "
-                                                   f"inval_{i}_{kind})")
+                                                   f"inval_{i}_{kind}{count})")
         return out
 
     def do_step(i, name):
-        return call(i, name, "fmi2DoStep", f"step_{i}(comp_{i}, ct, ch, 1)")
+        results = f", sr_{i}_0, sr_{i}_1, sr_{i}_2, sr_{i}_3" if i in fmi3 else ""
+        return call(i, name, "fmi2DoStep", f"step_{i}(comp_{i}, ct, ch, 1{results})")
 
     def gets(i, name, kinds):
         out = []
         for kind in kinds:
+            count = f", nout_{i}_{kind}" if i in fmi3 else ""
             out += call(i, name, f"fmi2Get{kind}", f"get_{i}_{kind}(comp_{i}, outvr_{i}_{kind}, nout_{i}_{kind}, "
-                                                   f"outval_{i}_{kind})")
+                                                   f"outval_{i}_{kind}{count})")
         return out
 
     if jacobi:
@@ -122,9 +127,9 @@ def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=Tru
     return "\n".join(lines) + "\n"
 
 
-def compile_loop(plan, arrays, jacobi, pace, record_every, progress_every, bound, contiguous=True):
+def compile_loop(plan, arrays, jacobi, pace, record_every, progress_every, bound, contiguous=True, fmi3=()):
     """Compile ``loop_source`` with ``arrays`` (the per-component names it uses) and ``bound`` (t0, h, ...)."""
-    source = loop_source(plan, jacobi, pace, record_every, progress_every, contiguous)
+    source = loop_source(plan, jacobi, pace, record_every, progress_every, contiguous, fmi3)
     namespace = dict(bound, **arrays, c_double=ctypes.c_double, memmove=ctypes.memmove)
     exec(compile(source, "<comanip master loop>", "exec"), namespace)  # noqa: S102 - our own generated source
     return namespace["loop"], source

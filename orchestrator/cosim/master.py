@@ -181,8 +181,9 @@ class _Instance:
         The loop calls ``set(comp, vr, n, values)``, ``get(...)`` and ``do_step(comp, t, h, flag)``;
         FMI 3.0's fmi3Set/Get<Type> take the values' count too and fmi3DoStep four results
         (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime), kept here.
-        These adapters are Python functions around the C calls: an FMI 3.0 run costs one Python
-        call more per FMI call than an FMI 2.0 one (the results are the same).
+        These adapters are Python functions around the C calls, for the calls outside the step loop;
+        the generated loop (``engine``) calls the C functions themselves (``raw3``) with FMI 3.0's
+        arguments.
         """
         from fmpy.fmi3 import FMU3Slave, fmi3Boolean
 
@@ -207,6 +208,10 @@ class _Instance:
         results = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), ctypes.c_double())
         refs = tuple(ctypes.byref(r) for r in results)
         self.step_results = results
+        # for the generated loop: the C calls as they are (the value counts and doStep's results passed there)
+        self.raw3 = {"set": {kind: f[f"fmi3Set{FMI3_CALLS[kind]}"] for kind in ("Real", "Integer", "Boolean")},
+                     "get": {kind: f[f"fmi3Get{FMI3_CALLS[kind]}"] for kind in ("Real", "Integer", "Boolean")},
+                     "step": f["fmi3DoStep"], "results": refs}
 
         def do_step(comp, t, h, no_set_prior):
             return raw_step(comp, t, h, no_set_prior, *refs)
@@ -634,11 +639,15 @@ class CoSimulation:
 
     def _compile_loop(self, every, pace):
         """The generated step loop (``engine``) for this system, scheme and options; (loop, its bound names)."""
-        plan, arrays = [], {}
+        plan, arrays, fmi3 = [], {}, []
         for i, inst in enumerate(self.order):
             comp = ctypes.c_void_p(inst.component)
             arrays[f"comp_{i}"] = comp
-            arrays[f"step_{i}"] = _raw(inst.c_do_step)
+            raw3 = getattr(inst, "raw3", None)  # an FMI 3.0 component: its C calls, not the adapters
+            if raw3 is not None:
+                fmi3.append(i)
+                arrays.update({f"sr_{i}_{j}": ref for j, ref in enumerate(raw3["results"])})
+            arrays[f"step_{i}"] = _raw(raw3["step"] if raw3 else inst.c_do_step)
             copies = []
             for kind, entries in inst.transfers.items():
                 simple = all(f is None for (_, _, _, f, _) in entries)
@@ -655,12 +664,12 @@ class CoSimulation:
                 if copies[j][6] is not None:
                     arrays[f"factor_{i}_{j}"], arrays[f"offset_{i}_{j}"] = copies[j][6], copies[j][7]
             for kind in inst.in_val:
-                arrays[f"set_{i}_{kind}"] = _raw(inst.c_set[kind])
+                arrays[f"set_{i}_{kind}"] = _raw(raw3["set"][kind] if raw3 else inst.c_set[kind])
                 arrays[f"invr_{i}_{kind}"] = inst.in_vr[kind]
                 arrays[f"nin_{i}_{kind}"] = ctypes.c_size_t(len(inst.in_val[kind]))
                 arrays[f"inval_{i}_{kind}"] = inst.in_val[kind]
             for kind in inst.out_val:
-                arrays[f"get_{i}_{kind}"] = _raw(inst.c_get[kind])
+                arrays[f"get_{i}_{kind}"] = _raw(raw3["get"][kind] if raw3 else inst.c_get[kind])
                 arrays[f"outvr_{i}_{kind}"] = inst.out_vr[kind]
                 arrays[f"nout_{i}_{kind}"] = ctypes.c_size_t(len(inst.out_val[kind]))
                 arrays[f"outval_{i}_{kind}"] = inst.out_val[kind]
@@ -674,7 +683,7 @@ class CoSimulation:
             bound.update(RealTime.bound(self.h, n))
         loop, self.loop_source = compile_loop(plan, arrays, self.scheme == "jacobi", pace, every,
                                               max(1, n // 100) if progress is not None else 0, bound,
-                                              self.contiguous)
+                                              self.contiguous, fmi3)
         return loop, loop.__globals__  # the live names (the real-time schedule's start is set there)
     # ---------------------------------------------------------------- teardown
     def close(self):
