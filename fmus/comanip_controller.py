@@ -60,7 +60,7 @@ class ComanipController(Fmi3Slave):
     def declared_fixed_step(self):
         return self.PARAMETERS["h"][0]  # FMI 3.0's fixedInternalStepSize: the default of h [s]
 
-    def step_outputs(self, current_time, step_size):
+    def step_outputs(self, current_time, step_size, q1, q2, dq1, dq2):
         core = self.core
         if self.changed:  # Phi retuned: Psi and the bounds follow
             try:
@@ -70,7 +70,7 @@ class ComanipController(Fmi3Slave):
                 return None
             self.changed = False
         try:  # the core's outputs, in CONTROLLER_OUTPUTS' order (the FMU's)
-            return core.step(current_time, self.q1, self.q2, self.dq1, self.dq2)
+            return core.step(current_time, q1, q2, dq1, dq2)
         except ArithmeticError as exc:  # SingularJacobianError, ControllerFault
             self.error(f"step at t = {current_time!r} s failed: {exc}", support.fault_of_exception(exc))
             return None

@@ -766,49 +766,47 @@ class ComanipSlave(Fmi2Slave):
     # ------------------------------------------------------------------ the shim's direct path
     # comanip's FMI shim (fmus/native/direct_path.c) serves fmi2SetReal of the inputs and
     # fmi2GetReal of the outputs from arrays of its own, and calls ``_fast_step`` for fmi2DoStep:
-    # one Python call per macro step instead of three through pythonfmu's wrapper.  Around any
-    # other call it keeps both sides equal (``_fast_flush`` before it, ``_fast_refresh`` after it).
+    # one Python call per macro step instead of three through pythonfmu's wrapper.  On that path
+    # the inputs come as arguments and the outputs go back as the step's tuple; the attributes of
+    # both follow only when a call that pythonfmu serves needs them (``_fast_flush`` before it,
+    # which the shim makes whenever they lag), and ``_fast_refresh`` reloads the arrays after it.
 
     def fmi_fast_path(self):
         """What the shim needs: (input value references, output value references, step, messages, flush,
         refresh, log queue) for the Real inputs and outputs."""
         ins = [vr for vr, v in self.vars.items() if isinstance(v, Real) and v.causality == Fmi2Causality.input]
         outs = [vr for vr, v in self.vars.items() if isinstance(v, Real) and v.causality == Fmi2Causality.output]
+        in_names = tuple(self.vars[vr].name for vr in ins)
         out_names = tuple(self.vars[vr].name for vr in outs)
-        # a subclass that writes step_outputs returns the outputs in OUTPUTS' order: the shim's, if all are Real
-        own = type(self).step_outputs is not ComanipSlave.step_outputs and out_names == tuple(self.OUTPUTS)
-        self._fast = (tuple(self.vars[vr].name for vr in ins),
-                      _tuple_getter(self.vars[vr].name for vr in ins),
-                      _tuple_getter(out_names), own)
+        # a subclass that writes step_outputs takes the inputs and returns the outputs in INPUTS' and OUTPUTS'
+        # order: the shim's, if all are Real
+        own = (type(self).step_outputs is not ComanipSlave.step_outputs and in_names == tuple(self.INPUTS)
+               and out_names == tuple(self.OUTPUTS))
+        self._fast = (in_names, _tuple_getter(in_names), _tuple_getter(out_names), own)
+        self._fast_out = None  # the outputs of the direct steps since the last flush, not yet attributes
         return (tuple(ins), tuple(outs), self._fast_step, self._fast_messages, self._fast_flush, self._fast_refresh,
                 self.log_queue)
 
     def _fast_step(self, current_time, step_size, *inputs):
         """fmi2DoStep with these input values [their units]: the outputs' values, or None if the step failed."""
         fast = self._fast
-        self.__dict__.update(zip(fast[0], inputs))
         clock = self.clock
-        if clock is None or self.failed is not None:
-            return fast[2](self) if self.do_step(current_time, step_size) else None
-        h = clock.h
-        if (step_size == h and current_time == clock.t_start + clock.k * h) if h is not None else \
-                (0.0 < step_size < _INF and abs(current_time - clock.t_next) <= TIME_RTOL * step_size):
-            # do_step's hot path, inline: a step on the clock's grid (StepClock.on_grid, inline)
-            if fast[3]:  # step_outputs' tuple is the outputs, in the shim's order
-                out = self.step_outputs(current_time, step_size)
-                ok = out is not None
-                if ok:
-                    self.__dict__.update(zip(self.OUTPUTS, out))
-            else:
-                ok = self.step(current_time, step_size)
-                out = ok and fast[2](self)
-            if ok:
-                clock.k += 1  # clock.advance(current_time, step_size, 1), inline
-                clock.t_next = current_time + step_size
-                clock.last_step = step_size
-                return out
-            self.fail(f"the step at t = {current_time!r} s failed")
-            return None
+        if fast[3] and clock is not None and self.failed is None:
+            h = clock.h
+            if (step_size == h and current_time == clock.t_start + clock.k * h) if h is not None else \
+                    (0.0 < step_size < _INF and abs(current_time - clock.t_next) <= TIME_RTOL * step_size):
+                # do_step's hot path, inline: a step on the clock's grid (StepClock.on_grid, inline)
+                out = self.step_outputs(current_time, step_size, *inputs)
+                if out is not None:
+                    clock.k += 1  # clock.advance(current_time, step_size, 1), inline
+                    clock.t_next = current_time + step_size
+                    clock.last_step = step_size
+                    self._fast_out = out  # the attributes follow at the next flush
+                    return out
+                self._fast_flush(*inputs)
+                self.fail(f"the step at t = {current_time!r} s failed")
+                return None
+        self._fast_flush(*inputs)  # any other step reads and writes the attributes
         return fast[2](self) if self.do_step(current_time, step_size) else None
 
     def _fast_messages(self):
@@ -819,8 +817,13 @@ class ComanipSlave(Fmi2Slave):
         return out
 
     def _fast_flush(self, *inputs):
-        """The inputs set through the shim (before a call that pythonfmu serves)."""
-        self.__dict__.update(zip(self._fast[0], inputs))
+        """The attributes brought up to date: the inputs set through the shim, the outputs of its direct steps."""
+        attributes = self.__dict__
+        attributes.update(zip(self._fast[0], inputs))
+        out = self._fast_out
+        if out is not None:
+            self._fast_out = None
+            attributes.update(zip(self.OUTPUTS, out))
 
     def _fast_refresh(self):
         """(inputs, outputs) now (after a call that pythonfmu served)."""
@@ -1006,14 +1009,15 @@ class ComanipSlave(Fmi2Slave):
         """One step from current_time [s] over step_size [s]: True, or False after logging an error.
 
         A subclass writes this or :meth:`step_outputs`."""
-        out = self.step_outputs(current_time, step_size)
+        out = self.step_outputs(current_time, step_size, *[getattr(self, name) for name in self.INPUTS])
         if out is None:
             return False
         self.__dict__.update(zip(self.OUTPUTS, out))
         return True
 
-    def step_outputs(self, current_time, step_size):
-        """One step: the outputs after it in ``OUTPUTS``' order [their units], or None after logging an error."""
+    def step_outputs(self, current_time, step_size, *inputs):
+        """One step on the inputs' values in ``INPUTS``' order: the outputs after it in ``OUTPUTS``' order [their
+        units], or None after logging an error."""
         raise NotImplementedError
 
     def _get_fmu_state(self):

@@ -57,7 +57,7 @@ class ComanipHuman(Fmi3Slave):
         self.F_H_x = self.F_H_y = 0.0
         self.core = self._make(1e-4)
 
-    def step_outputs(self, current_time, step_size):
+    def step_outputs(self, current_time, step_size, x, y):
         core = self.core
         if self.changed or (step_size != core.h and abs(step_size - core.h) > support.STEP_RTOL * core.h):
             # retuned, or another step
@@ -69,7 +69,6 @@ class ComanipHuman(Fmi3Slave):
             fresh.zx, fresh.zy, fresh.origin = core.zx, core.zy, core.origin
             self.core = core = fresh
             self.changed = False
-        x, y = self.x, self.y
         if not math.isfinite(x + y) and not (math.isfinite(x) and math.isfinite(y)):  # one test when both are
             self.error(f"non-finite input at t = {current_time!r} s: x = {x!r}, y = {y!r}", support.faults.FAULT_INPUT)
             return None

@@ -60,9 +60,9 @@ class ComanipPlant(Fmi3Slave):
         self.m_load = self.core.mass(t)
         self.F_load_x, self.F_load_y = self.core.exerted
 
-    def step_outputs(self, current_time, step_size):
+    def step_outputs(self, current_time, step_size, tau1, tau2, F_H_x, F_H_y):
         try:  # the core's outputs at t + h, in PLANT_OUTPUTS' order (the FMU's)
-            return self.core.step(current_time, step_size, self.tau1, self.tau2, self.F_H_x, self.F_H_y)
+            return self.core.step(current_time, step_size, tau1, tau2, F_H_x, F_H_y)
         except ArithmeticError as exc:  # PlantDiverged
             self.error(f"step at t = {current_time!r} s failed: {exc}", support.fault_of_exception(exc))
             return None

@@ -199,6 +199,66 @@ def test_get_set_fmu_state_rollback(fmus, core):
     assert np.abs(ahead[:, 0] - core["Plant.x"][401:n + 1]).max() < 1e-12
 
 
+# each FMU's inputs from the core run (column names), as the FMUs alone take them
+CORE_INPUTS = {
+    "ComanipPlant": {"tau1": "Controller.tau1", "tau2": "Controller.tau2", "F_H_x": "Human.F_H_x",
+                     "F_H_y": "Human.F_H_y"},
+    "ComanipHuman": {"x": "Plant.x", "y": "Plant.y"},
+    "ComanipController": {n: f"Plant.{n}" for n in ("q1", "q2", "dq1", "dq2")},
+}
+
+
+def _mixed_run(path, core, name, steps=600):
+    """Direct steps with calls that pythonfmu serves between them: (each step's outputs, what those calls read,
+    what they should have read)."""
+    d = Driven(path)
+    try:
+        reals = [v for v in d.md.modelVariables if v.type == "Real"]
+        outs = [v.name for v in reals if v.causality == "output"]
+        ins = list(CORE_INPUTS[name])
+        parameter = next(v.name for v in reals if v.causality == "parameter")
+        table = np.column_stack([core[CORE_INPUTS[name][n]][:steps] for n in ins])
+        rows, seen, expected, state = [], [], [], None
+        for k, row in enumerate(table):
+            d.fmu.setReal([d.vr[n] for n in ins], list(row))
+            d.fmu.doStep(currentCommunicationPoint=k * 1e-4, communicationStepSize=1e-4)
+            rows.append(d.get(outs))
+            if k % 7 == 3:  # a getReal with a parameter in it is pythonfmu's: the slave's attributes answer
+                seen.append(d.get(outs + ins + [parameter])[:-1])
+                expected.append(rows[-1] + list(row))
+            if k == 200:
+                state, at_state = d.fmu.getFMUstate(), rows[-1]
+            if k == 260:  # back to step 200's end: the state holds the outputs the direct path had then
+                d.fmu.setFMUstate(state)
+                d.fmu.freeFMUstate(state)
+                seen.append(d.get(outs))
+                expected.append(at_state)
+                break  # the run goes on from step 200's end
+        # on from step 200's end, with the inputs of steps 201 ..
+        for k, row in enumerate(table[201:], start=201):
+            d.fmu.setReal([d.vr[n] for n in ins], list(row))
+            d.fmu.doStep(currentCommunicationPoint=k * 1e-4, communicationStepSize=1e-4)
+            rows.append(d.get(outs))
+    finally:
+        d.close()
+    return np.array(rows), seen, expected
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_calls_through_pythonfmu_between_direct_steps_see_the_direct_paths_values(fmus, core, name, monkeypatch):
+    """The shim's direct path gives the slave its steps' inputs and outputs only when a call that pythonfmu
+    serves needs them.  Such calls between direct steps (a getReal that names a parameter, getFMUstate and
+    setFMUstate) read what the direct path's own getReal reads, and the whole run equals one served by
+    pythonfmu alone, bit for bit."""
+    runs = {}
+    for direct in ("1", "0"):
+        monkeypatch.setenv("COMANIP_SHIM_DIRECT", direct)
+        rows, seen, expected = _mixed_run(fmus[name], core, name)
+        assert len(seen) > 30 and seen == expected, direct
+        runs[direct] = rows
+    assert runs["1"].shape == (261 + 399, len(runs["1"][0])) and np.array_equal(runs["1"], runs["0"])
+
+
 def test_two_hundred_instantiate_simulate_free_cycles(fmus):
     from fmpy import extract
 

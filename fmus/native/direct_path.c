@@ -27,11 +27,13 @@
  *   fmi2GetReal of outputs only  reads the output array (or the input array);
  *   fmi2DoStep                   step(t, h, *inputs) -> the outputs, or None if the step
  *                                failed; log messages waiting in the queue go to the
- *                                host's logger (messages());
- *   any other call               goes through pythonfmu; before it, flush(*inputs) gives
- *                                the slave the inputs set since its last step; after it,
- *                                the arrays are marked stale and refresh() -> (inputs,
- *                                outputs) reloads them before the next direct call.
+ *                                host's logger (messages()); the slave need not copy the
+ *                                inputs and outputs into its attributes on this path;
+ *   any other call               goes through pythonfmu; before it, flush(*inputs) brings
+ *                                the slave's attributes up to date (the inputs set here,
+ *                                the outputs of its direct steps); after it, the arrays
+ *                                are marked stale and refresh() -> (inputs, outputs)
+ *                                reloads them before the next direct call.
  *
  * Statuses and messages are the same as through pythonfmu (an error logged makes the
  * call fmi2Error; a Python exception in a step is an fmi2Error with its text).  The
@@ -118,7 +120,7 @@ struct Fast {
     size_t n_in, n_out;
     fmi2ValueReference in_vr[FAST_MAX], out_vr[FAST_MAX];
     double in_buf[FAST_MAX], out_buf[FAST_MAX];
-    int in_dirty; /* inputs set here that the slave has not had */
+    int lagging;  /* the slave's attributes lag: inputs set here, or outputs of direct steps, it has not had */
     int stale;    /* a call through pythonfmu may have changed the slave: refresh before using the arrays */
 };
 
@@ -331,17 +333,17 @@ done:
     py.gil_release(g);
 }
 
-/* Before a call that pythonfmu serves: the slave gets the inputs set here. */
+/* Before a call that pythonfmu serves: the slave's attributes brought up to date (flush). */
 void fast_before_slow(Shim *s)
 {
     Fast *f = s->fast;
-    if (f == NULL || !f->in_dirty) {
+    if (f == NULL || !f->lagging) {
         return;
     }
     GILState g = py.gil_ensure();
     decref_if(call_with_values(s, f->flush, NULL, 0, f->in_buf, f->n_in, "comanip shim: handing the inputs over"));
     py.gil_release(g);
-    f->in_dirty = 0;
+    f->lagging = 0;
 }
 
 /* After it: the arrays may no longer mirror the slave. */
@@ -392,7 +394,7 @@ int fast_set_real(Shim *s, const fmi2ValueReference vr[], size_t n, const fmi2Re
     for (size_t i = 0; i < n; ++i) {
         f->in_buf[pos[i]] = v[i];
     }
-    f->in_dirty = 1;
+    f->lagging = 1;
     return 1;
 }
 
@@ -427,7 +429,7 @@ fmi2Status fast_do_step(Shim *s, fmi2Real t, fmi2Real h)
     fmi2Status status = fmi2OK;
     double head[2] = {t, h};
     PyObj r = call_with_values(s, f->step, head, 2, f->in_buf, f->n_in, "fmi2DoStep");
-    f->in_dirty = 0; /* the slave has the inputs */
+    f->lagging = 1; /* the slave keeps the inputs and outputs of a direct step aside until flush() */
     if (r == NULL) {
         status = fmi2Error;
         f->stale = 1;
