@@ -8,7 +8,6 @@ samples at t_{k-1}, zero at k = 0).  The last row (t_N) repeats the held outputs
 """
 
 import gc
-import itertools
 
 import numpy as np
 from comanip.controller.interface import CONTROLLER_OUTPUTS
@@ -66,7 +65,7 @@ def simulate_closed_loop(
     hum = (0.0, 0.0, po[4], po[5])
     con = (0.0,) * len(CONTROLLER_OUTPUTS)
     in_flight = [con] * extra_delay  # the controller's outputs not yet applied (oldest first)
-    rows = []  # per recorded step: the plant's outputs, the human's and the controller's held ones
+    rows = []  # per recorded step: the plant's outputs, the human's and the controller's held ones (flat)
     blocks = []  # the rows so far as arrays: the floats go back to the allocator, the process stays small
     record = rows.extend
     human_step, ctrl_step, plant_step = human.step, ctrl.step, plant.step
@@ -76,17 +75,20 @@ def simulate_closed_loop(
     try:
         for k in range(n):
             t = k * h
-            new_hum = human_step(t, po[4], po[5])
-            new_con = ctrl_step(t, po[0], po[1], po[2], po[3])
+            q1, q2, w1, w2, x, y, _, _, _ = po  # the plant's outputs at t_k (PLANT_OUTPUTS)
+            new_hum = human_step(t, x, y)
+            new_con = ctrl_step(t, q1, q2, w1, w2)
             if extra_delay:
                 in_flight.append(new_con)
                 new_con = in_flight.pop(0)
             if not jacobi:
                 hum, con = new_hum, new_con
             if k % output_interval == 0:
-                record((po, hum, con))
+                record(po)
+                record(hum)
+                record(con)
                 if len(rows) >= CHUNK:
-                    blocks.append(rows_block(rows))
+                    blocks.append(np.fromiter(rows, float, len(rows)))
                     rows.clear()
             po = plant_step(t, h, con[0], con[1], hum[0], hum[1])
             if jacobi:
@@ -97,19 +99,15 @@ def simulate_closed_loop(
     finally:
         if gc_was_enabled:
             gc.enable()
-    record((po, hum, con))
-    blocks.append(rows_block(rows))
+    record(po)
+    record(hum)
+    record(con)
+    blocks.append(np.fromiter(rows, float, len(rows)))
     # t_k = k h for the recorded k (numpy's k * h is Python's, bit for bit), then t_N
     times = np.append(np.arange(0, n, output_interval) * h, n * h)
-    return Result(column_names(), np.column_stack((times, np.concatenate(blocks))),
+    return Result(column_names(), np.column_stack((times, np.concatenate(blocks).reshape(-1, WIDTH))),
                   {"scheme": scheme, "steps": n, "h": h})
 
 
-CHUNK = 3 * 1024  # entries of ``rows`` (three per recorded step) converted at a time
-WIDTH = sum(len(v) for v in OUTPUTS.values())
-
-
-def rows_block(rows):
-    """The rows as one float array, a row per recorded step: ``rows`` holds, for each, the outputs of the plant,
-    the human and the controller as three tuples (one flat list)."""
-    return np.fromiter(itertools.chain.from_iterable(rows), float, len(rows) // 3 * WIDTH).reshape(-1, WIDTH)
+WIDTH = sum(len(v) for v in OUTPUTS.values())  # the outputs in a row, the time column aside
+CHUNK = 1024 * WIDTH  # entries of ``rows`` converted at a time

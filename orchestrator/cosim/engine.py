@@ -1,8 +1,8 @@
 """The master's hot loop: straight-line Python generated once per system and scheme.
 
 A macro step of the paper scenario makes nine FMI calls; anything the master adds per
-step (loops over instances, closures, list building for a result row, one ``c_double``
-per call) costs as much as the calls themselves.  So the master compiles the step, for
+step (loops over instances, closures, list building for a result row, a ``c_double``
+made per call) costs as much as the calls themselves.  So the master compiles the step, for
 its system, into one function whose body is the calls written out in order (see
 ``loop_source``), with the arrays, value references and C functions bound as locals:
 
@@ -45,7 +45,7 @@ def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=Tru
         "    k = k_from",
         "    for k in range(k_from, k_to):",
         "        t = t0 + k * h",
-        "        ct = c_double(t)",
+        "        ct.value = t",
     ]
     if pace:
         lines += [
@@ -130,6 +130,7 @@ def loop_source(plan, jacobi, pace, record_every, progress_every, contiguous=Tru
 def compile_loop(plan, arrays, jacobi, pace, record_every, progress_every, bound, contiguous=True, fmi3=()):
     """Compile ``loop_source`` with ``arrays`` (the per-component names it uses) and ``bound`` (t0, h, ...)."""
     source = loop_source(plan, jacobi, pace, record_every, progress_every, contiguous, fmi3)
-    namespace = dict(bound, **arrays, c_double=ctypes.c_double, memmove=ctypes.memmove)
+    # ct: the communication point handed to doStep, one C double set each step (the call takes its value)
+    namespace = dict(bound, **arrays, ct=ctypes.c_double(), memmove=ctypes.memmove)
     exec(compile(source, "<comanip master loop>", "exec"), namespace)  # noqa: S102 - our own generated source
     return namespace["loop"], source
