@@ -65,8 +65,13 @@ def simulate_closed_loop(
     hum = (0.0, 0.0, po[4], po[5])
     con = (0.0,) * len(CONTROLLER_OUTPUTS)
     in_flight = [con] * extra_delay  # the controller's outputs not yet applied (oldest first)
-    rows = []  # per recorded step: the plant's outputs, the human's and the controller's held ones (flat)
-    blocks = []  # the rows so far as arrays: the floats go back to the allocator, the process stays small
+    # the result, allocated once: t_k = k h for the recorded k (numpy's k * h is Python's, bit for bit), then t_N
+    recorded = np.arange(0, n, output_interval)
+    table = np.empty((len(recorded) + 1, 1 + WIDTH))
+    table[:-1, 0] = recorded * h
+    table[-1, 0] = n * h
+    filled = 0  # rows of the table holding outputs
+    rows = []  # per recorded step since: the plant's outputs, the human's and the controller's held ones (flat)
     record = rows.extend
     human_step, ctrl_step, plant_step = human.step, ctrl.step, plant.step
     t = 0.0
@@ -87,9 +92,8 @@ def simulate_closed_loop(
                 record(po)
                 record(hum)
                 record(con)
-                if len(rows) >= CHUNK:
-                    blocks.append(np.fromiter(rows, float, len(rows)))
-                    rows.clear()
+                if len(rows) >= CHUNK:  # into the table: the floats go back to the allocator, the process stays small
+                    filled = move_rows(rows, table, filled)
             po = plant_step(t, h, con[0], con[1], hum[0], hum[1])
             if jacobi:
                 hum, con = new_hum, new_con
@@ -102,12 +106,18 @@ def simulate_closed_loop(
     record(po)
     record(hum)
     record(con)
-    blocks.append(np.fromiter(rows, float, len(rows)))
-    # t_k = k h for the recorded k (numpy's k * h is Python's, bit for bit), then t_N
-    times = np.append(np.arange(0, n, output_interval) * h, n * h)
-    return Result(column_names(), np.column_stack((times, np.concatenate(blocks).reshape(-1, WIDTH))),
-                  {"scheme": scheme, "steps": n, "h": h})
+    move_rows(rows, table, filled)
+    return Result(column_names(), table, {"scheme": scheme, "steps": n, "h": h})
 
 
 WIDTH = sum(len(v) for v in OUTPUTS.values())  # the outputs in a row, the time column aside
-CHUNK = 1024 * WIDTH  # entries of ``rows`` converted at a time
+CHUNK = 1024 * WIDTH  # entries of ``rows`` moved into the table at a time
+
+
+def move_rows(rows, table, start):
+    """Move the flat ``rows`` (WIDTH values a row) into ``table``'s output columns from row ``start`` on, empty
+    ``rows``; returns the next row to fill."""
+    end = start + len(rows) // WIDTH
+    table[start:end, 1:] = np.fromiter(rows, float, len(rows)).reshape(-1, WIDTH)
+    rows.clear()
+    return end
