@@ -114,6 +114,22 @@ def fmi2_callbacks(name, log):
 
 
 _EXTRACTED = {}
+_DESCRIPTIONS = {}  # _file_key -> the FMU's ModelDescription (read only), once per process and FMU content
+
+
+def _file_key(path):
+    """(real path, size, modification time [ns]) of a file: a changed FMU file is another key."""
+    st = os.stat(path)
+    return os.path.realpath(path), st.st_size, st.st_mtime_ns
+
+
+def _description(fmu_path):
+    """The FMU's model description, parsed once per process and FMU content (a sweep's points share it)."""
+    key = _file_key(fmu_path)
+    md = _DESCRIPTIONS.get(key)
+    if md is None:
+        md = _DESCRIPTIONS[key] = read_description(fmu_path)
+    return md
 
 
 def _extracted(fmu_path):
@@ -126,8 +142,7 @@ def _extracted(fmu_path):
     """
     from fmpy import extract
 
-    st = os.stat(fmu_path)
-    key = (os.path.realpath(fmu_path), st.st_size, st.st_mtime_ns)
+    key = _file_key(fmu_path)
     folder = _EXTRACTED.get(key)
     if folder is None or not os.path.isdir(folder):
         if not _EXTRACTED:
@@ -148,7 +163,7 @@ class _Instance:
         from fmpy.fmi2 import FMU2Slave
 
         self.name = name
-        self.md = read_description(fmu_path)
+        self.md = _description(fmu_path)
         self.fmi = fmi_major(self.md)
         if self.md.coSimulation is None:
             raise SimulationError(f"component {name}: {fmu_path} is not a co-simulation FMU", kind=SETUP,
@@ -573,7 +588,8 @@ class CoSimulation:
         if pace:
             rt.prefault(data)
         gc_was_enabled = gc.isenabled()
-        gc.collect()
+        if pace:  # a paced run starts with the garbage collected (an unpaced one need not wait for it: ~9 ms in a
+            gc.collect()  # sweep's worker, for nothing, since no collection runs in the loop anyway)
         gc.disable()  # the loop makes no cycles; a collection in the middle of it is jitter
         error = interrupted = failed = None
         start = time.perf_counter()

@@ -70,13 +70,14 @@ def cycle_indices(result, T, T0):
     return starts, starts + n_T0, n_T
 
 
-def per_cycle_amplification(result, T, T0, axis, min_force=1.0, kind="commanded"):
+def per_cycle_amplification(result, T, T0, axis, min_force=1.0, kind="commanded", cycles=None):
     """Per full cycle with |mean F_H| > min_force [N]: (start times [s], mean F / mean F_H, mean F, mean F_H).
 
     ``kind``: 'commanded' (F = the controller's F_R) or 'felt' (F = the plant's F_load, module doc).
-    Forces in N; the ratio is dimensionless (the paper's Phi on average, eqs. 28-31).
+    Forces in N; the ratio is dimensionless (the paper's Phi on average, eqs. 28-31).  ``cycles``: the
+    result's ``cycle_indices`` if known.
     """
-    starts, _, n_T = cycle_indices(result, T, T0)
+    starts, _, n_T = cycles or cycle_indices(result, T, T0)
     n, shift = len(starts) * n_T, _ROW_OF_STEP[kind]
     f = result[AMPLIFICATIONS[kind].format(axis)][shift: shift + n].reshape(-1, n_T).mean(axis=1)
     fh = result[f"Human.F_H_{axis}"][:n].reshape(-1, n_T).mean(axis=1)
@@ -90,12 +91,14 @@ def _number(x):
     return x if math.isfinite(x) else None
 
 
-def amplification_summary(result, T, T0, min_force=1.0, kind="commanded"):
+def amplification_summary(result, T, T0, min_force=1.0, kind="commanded", cycles=None):
     """{'amplification_<kind>': [x, y] median per cycle, '..._mean_per_cycle', '..._ratio_of_means',
-    '..._cycles': [n_x, n_y], '..._min_force_N'}; None for an axis without counted cycles (dimensionless)."""
+    '..._cycles': [n_x, n_y], '..._min_force_N'}; None for an axis without counted cycles (dimensionless).
+    ``cycles``: the result's ``cycle_indices`` if known."""
     med, mean, ratio, count = [], [], [], []
+    cycles = cycles or cycle_indices(result, T, T0)
     for axis in "xy":
-        _, r, f, fh = per_cycle_amplification(result, T, T0, axis, min_force, kind)
+        _, r, f, fh = per_cycle_amplification(result, T, T0, axis, min_force, kind, cycles)
         count.append(int(len(r)))
         med.append(_number(np.median(r)) if len(r) else None)
         mean.append(_number(r.mean()) if len(r) else None)
@@ -132,6 +135,12 @@ def mode_metrics(result, T, T0, F_max, min_force=1.0, every_step=True):
     named in ``not_applicable`` with the reason.
     """
     out, skipped = {}, {}
+    known = []  # the result's cycle_indices, found once (the row spacing is a median over every row)
+
+    def cycles():
+        if not known:
+            known.append(cycle_indices(result, T, T0))
+        return known[0]
 
     def applies(metric):
         missing = missing_columns(result, metric)
@@ -139,7 +148,7 @@ def mode_metrics(result, T, T0, F_max, min_force=1.0, every_step=True):
             skipped[metric] = f"the system has no column {', '.join(missing)}"
         elif metric in CYCLE_METRICS and not every_step:
             skipped[metric] = "needs a row at every macro step (--output-every 1)"
-        elif metric in CYCLE_METRICS and len(cycle_indices(result, T, T0)[0]) == 0:
+        elif metric in CYCLE_METRICS and len(cycles()[0]) == 0:
             skipped[metric] = f"the run is shorter than one cycle T = {T!r} s"
         else:
             return True
@@ -147,9 +156,9 @@ def mode_metrics(result, T, T0, F_max, min_force=1.0, every_step=True):
 
     for kind in AMPLIFICATIONS:
         if applies(f"amplification_{kind}"):
-            out.update(amplification_summary(result, T, T0, min_force, kind))
+            out.update(amplification_summary(result, T, T0, min_force, kind, cycles()))
     if applies("estimate_error"):
-        _, ends, _ = cycle_indices(result, T, T0)
+        _, ends, _ = cycles()
         fh = np.column_stack([result["Human.F_H_x"][ends], result["Human.F_H_y"][ends]])
         est = np.column_stack([result["Controller.F_hat_x"][ends], result["Controller.F_hat_y"][ends]])
         mag = np.hypot(fh[:, 0], fh[:, 1])
