@@ -735,6 +735,7 @@ class ComanipSlave(Fmi2Slave):
         for name, (unit, text) in self.INPUTS.items():
             setattr(self, name, float(self.INPUT_STARTS.get(name, 0.0)))
             declare(self, name, "input", "continuous", unit, text)
+        self._input_values = _tuple_getter(self.INPUTS)  # the inputs' values now, in INPUTS' order (for step)
         for name, (unit, text) in self.OUTPUTS.items():
             setattr(self, name, 0.0)
             declare(self, name, "output", self.OUTPUT_VARIABILITY, unit, text)
@@ -1009,7 +1010,7 @@ class ComanipSlave(Fmi2Slave):
         """One step from current_time [s] over step_size [s]: True, or False after logging an error.
 
         A subclass writes this or :meth:`step_outputs`."""
-        out = self.step_outputs(current_time, step_size, *[getattr(self, name) for name in self.INPUTS])
+        out = self.step_outputs(current_time, step_size, *self._input_values(self))
         if out is None:
             return False
         self.__dict__.update(zip(self.OUTPUTS, out))
