@@ -20,11 +20,20 @@ def send():
     for _ in range(10 ** 6):  # the handler runs at the next bytecode boundary
         pass
 
-if "{moment}" == "import":
+class Thing:
+    pass
+
+def send_in_a_weakref_callback():  # where Python cannot raise: it would print "Exception ignored in ..."
+    import weakref
+    thing = Thing()
+    ref = weakref.ref(thing, lambda r: send())
+    del thing
+
+if "{moment}" in ("import", "import, in a weakref callback"):
     real = builtins.__import__
     def hook(name, *args, **kwargs):
         if name == "comanip.orchestrator.cli":
-            send()
+            send() if "{moment}" == "import" else send_in_a_weakref_callback()
         return real(name, *args, **kwargs)
     builtins.__import__ = hook
 else:
@@ -40,7 +49,7 @@ sys.exit(comanip.command.main())
 """
 
 
-@pytest.mark.parametrize("moment", ["import", "parse"])
+@pytest.mark.parametrize("moment", ["import", "import, in a weakref callback", "parse"])
 @pytest.mark.parametrize("sig, status", [("SIGTERM", 143), ("SIGINT", 130)])
 def test_a_signal_before_the_run_begins_is_one_line_and_nothing_written(tmp_path, moment, sig, status):
     out = tmp_path / "res"
@@ -75,3 +84,14 @@ def test_signals_at_random_moments_of_a_run_end_cleanly(tmp_path):
     proc = subprocess.run([sys.executable, str(script), "--runs", "8", "--load", "1", "--stop-time", "0.5",
                            "--seed", "3"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and "clean: 8 of 8" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_the_package_import_before_the_command_module_loads_nothing_else():
+    """``python -m comanip`` imports the package ``comanip`` before ``comanip.command`` installs its handlers:
+    that import loads no other module (``importlib.metadata`` for ``__version__`` took ~20 ms there, a window
+    where Ctrl-C gave Python's own traceback), and the version is still there on first use."""
+    code = ("import sys\nbefore = set(sys.modules)\nimport comanip\nprint(sorted(set(sys.modules) - before))\n"
+            "print(comanip.__version__)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    new, version = proc.stdout.splitlines()
+    assert new == "['comanip']" and version and version[0].isdigit(), proc.stdout + proc.stderr

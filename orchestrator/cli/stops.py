@@ -6,10 +6,18 @@ freeing FMUs, whose Python code runs in this interpreter, and writing a file),
 where it is only noted; ``check()`` raises it at the next safe point.  While the co-simulation
 steps, the master installs its own handler (it stops between steps and returns
 what was simulated); ``received`` tells afterwards which signal came.
+
+A signal may also land while Python runs a finalizer or a weakref callback (the garbage
+collector's, at any allocation), where an exception cannot propagate: Python would print
+"Exception ignored in ..." with a traceback and go on.  While entered, ``StopRequests`` takes
+such an ``Interrupted`` off that path silently (the signal is already noted): the next
+``check()`` raises it.  After the command's last ``check()`` its work is done, and such a signal
+changes nothing, as one after the command has returned (``comanip.command``).
 """
 
 import contextlib
 import signal
+import sys
 
 from .errors import Interrupted
 
@@ -34,6 +42,7 @@ class StopRequests:
         self.received = None  # the first signal's number
         self._depth = 0
         self._previous = {}
+        self._unraisable = None  # sys.unraisablehook before __enter__
 
     def _handler(self, signum, frame):
         if self.received is None:
@@ -41,18 +50,25 @@ class StopRequests:
         if self._depth == 0 or _in_interruptible_wait(frame):
             raise Interrupted(self.received)
 
+    def _unraisable_hook(self, info):
+        if not isinstance(info.exc_value, Interrupted):  # an Interrupted: noted in ``received`` already
+            self._unraisable(info)
+
     def __enter__(self):
         try:
             for signum in SIGNALS:
                 self._previous[signum] = signal.signal(signum, self._handler)
         except ValueError:  # not the main thread: signals stay as they are
-            pass
+            return self
+        self._unraisable, sys.unraisablehook = sys.unraisablehook, self._unraisable_hook
         return self
 
     def __exit__(self, *exc):
         for signum, handler in self._previous.items():
             if handler is not None:
                 signal.signal(signum, handler)
+        if self._unraisable is not None:
+            sys.unraisablehook, self._unraisable = self._unraisable, None
         return False
 
     def note(self, signum):
