@@ -16,8 +16,10 @@ The main job as a function (``comanip.orchestrator.scenario``)::
     outcome = comanip.simulate(mode="es", stop_time=2.0, parameters={"Controller.Phi": 2.0})
     outcome.metrics["es"]["amplification_commanded"]   # x, y: per-cycle median of mean F_R / mean F_H
 
-Importing ``comanip`` imports nothing else (``simulate`` and the errors load on first use): the
-FMUs carry ``comanip.plant`` and ``comanip.controller`` and must not pull in numpy and fmpy.
+Importing ``comanip`` imports nothing else (``simulate``, the errors and ``__version__`` load on first
+use): the FMUs carry ``comanip.plant`` and ``comanip.controller`` and must not pull in numpy and fmpy, and
+``python -m comanip`` reaches ``comanip.command``, which handles Ctrl-C from its first line, at once
+(``importlib.metadata`` alone took ~20 ms, a window where a signal gave Python's own traceback).
 """
 
 __all__ = ["__version__", "simulate", "Outcome", "UserError", "SimulationError"]
@@ -27,6 +29,8 @@ _LAZY = {"simulate": "comanip.orchestrator.scenario", "Outcome": "comanip.orches
 
 
 def __getattr__(name):
+    if name == "__version__":
+        return _version()
     if name not in _LAZY:
         raise AttributeError(f"module 'comanip' has no attribute {name!r}")
     import importlib
@@ -41,6 +45,3 @@ def _version():
         return metadata.version("comanip")
     except metadata.PackageNotFoundError:  # run from a source tree that is not installed
         return "0+unknown"
-
-
-__version__ = _version()
