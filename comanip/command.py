@@ -10,10 +10,12 @@ and no traceback, whenever the signal comes:
 * after the command has finished: nothing changes, the exit status is the command's (both signals are
   ignored from then on).
 
-A signal that lands while Python runs a finalizer or a weakref callback (the garbage collector's, at any
-allocation) cannot raise there; Python would print "Exception ignored in ..." with a traceback and go on.
-Such a stop is taken off that path: while the modules load it ends the command as above once they have
-loaded; later the command's own handling has it (``orchestrator.cli.stops``).
+Two places where a signal must not raise: inside an import (an extension module that imports as it
+initialises turns the KeyboardInterrupt into an ImportError: numpy's "PyCapsule_Import could not import
+module 'datetime'" with a traceback), and in a finalizer or a weakref callback (the garbage collector's, at
+any allocation), where Python can only print it ("Exception ignored in ...").  There a stop is only
+noted: while the modules load, it ends the command as above once they have loaded; later the command's
+own handling has it (``orchestrator.cli.stops``).
 
 Only the interpreter's own start-up, before this module runs, is outside it: there SIGTERM ends the process
 by its default action (nothing written yet) and SIGINT gives Python's own KeyboardInterrupt message.  This
@@ -32,17 +34,30 @@ class _Stop(KeyboardInterrupt):
         self.signum = signum
 
 
-def _stop(signum, frame):
-    raise _Stop(signum)
+def in_import(frame):
+    """True if ``frame`` (a signal handler's) is inside an import: a frame of importlib's own up its stack."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib._bootstrap"):
+            return True
+        frame = frame.f_back
+    return False
 
 
-def _unraisable_hook(previous, swallowed):
-    """A sys.unraisablehook that notes a _Stop (raised in a finalizer or a weakref callback) in ``swallowed``
-    instead of printing it, and hands anything else to ``previous``."""
+def _stopper(received):
+    """The handler: notes the signal in ``received``; raises _Stop unless inside an import (module doc)."""
+    def stop(signum, frame):
+        received.append(signum)
+        if not in_import(frame):
+            raise _Stop(signum)
+
+    return stop
+
+
+def _unraisable_hook(previous):
+    """A sys.unraisablehook that drops a _Stop (raised in a finalizer or a weakref callback: the handler noted it)
+    and hands anything else to ``previous``."""
     def hook(info):
-        if isinstance(info.exc_value, _Stop):
-            swallowed.append(info.exc_value.signum)
-        else:
+        if not isinstance(info.exc_value, _Stop):
             previous(info)
 
     return hook
@@ -50,18 +65,18 @@ def _unraisable_hook(previous, swallowed):
 
 def main():
     """Run ``comanip`` with ``sys.argv``; returns its exit status."""
+    received = []
     for signum in SIGNALS:
-        signal.signal(signum, _stop)
-    swallowed = []
+        signal.signal(signum, _stopper(received))
     previous_hook = sys.unraisablehook
-    sys.unraisablehook = _unraisable_hook(previous_hook, swallowed)
+    sys.unraisablehook = _unraisable_hook(previous_hook)
     status = None
     try:
         try:
             from comanip.orchestrator.cli import main as command
 
-            if swallowed:  # a signal while the modules loaded, inside a finalizer
-                raise _Stop(swallowed[0])
+            if received:  # a signal while the modules loaded, noted only (inside an import, or a finalizer)
+                raise _Stop(received[0])
             status = command(sys.argv[1:])
         finally:
             for signum in SIGNALS:  # done (or stopped): a later signal changes nothing

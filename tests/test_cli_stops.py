@@ -63,3 +63,26 @@ def test_other_unraisable_exceptions_still_reach_the_previous_hook(unraisable):
         gc.collect()
     assert unraisable == [ValueError]
 
+
+
+SIGNALLED_MODULE = """
+import os, signal
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(10 ** 5):
+        pass
+except KeyboardInterrupt as exc:  # as an extension module that imports as it initialises does (numpy)
+    raise ImportError("PyCapsule_Import could not import module 'datetime'") from exc
+DONE = True
+"""
+
+
+def test_a_signal_inside_an_import_is_noted_and_check_raises_it(tmp_path, monkeypatch):
+    """Raised there, the signal would become an ImportError with a traceback (numpy's C import does that)."""
+    (tmp_path / "signalled_during_import.py").write_text(SIGNALLED_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(Interrupted), StopRequests() as stops:
+        import signalled_during_import
+
+        assert signalled_during_import.DONE and stops.received == signal.SIGINT
+        stops.check()

@@ -14,6 +14,7 @@ import pytest
 SCRIPT = """
 import builtins, os, signal, sys
 import comanip.command, comanip.orchestrator.errors  # noqa: F401 (loaded before the hook)
+OUT = sys.argv[1]
 
 def send():
     os.kill(os.getpid(), signal.{sig})
@@ -29,11 +30,33 @@ def send_in_a_weakref_callback():  # where Python cannot raise: it would print "
     ref = weakref.ref(thing, lambda r: send())
     del thing
 
-if "{moment}" in ("import", "import, in a weakref callback"):
+# a module whose body gets the signal, and turns a KeyboardInterrupt into an ImportError as an extension module
+# that imports as it initialises does (numpy: "PyCapsule_Import could not import module 'datetime'")
+MODULE = (
+    "import os, signal\\n"
+    "try:\\n"
+    "    os.kill(os.getpid(), signal.{sig})\\n"
+    "    for _ in range(10 ** 6):\\n"
+    "        pass\\n"
+    "except KeyboardInterrupt as exc:\\n"
+    "    raise ImportError('PyCapsule_Import could not import module') from exc\\n"
+)
+
+def send_in_a_module_body():
+    folder = OUT + "_module"
+    os.makedirs(folder)
+    with open(os.path.join(folder, "signalled_module.py"), "w") as f:
+        f.write(MODULE)
+    sys.path.insert(0, folder)
+    real("signalled_module")
+
+if "{moment}".startswith("import"):
     real = builtins.__import__
+    sends = {{"import": send, "import, in a weakref callback": send_in_a_weakref_callback,
+             "import, in a module's body": send_in_a_module_body}}
     def hook(name, *args, **kwargs):
         if name == "comanip.orchestrator.cli":
-            send() if "{moment}" == "import" else send_in_a_weakref_callback()
+            sends["{moment}"]()
         return real(name, *args, **kwargs)
     builtins.__import__ = hook
 else:
@@ -44,12 +67,13 @@ else:
         send()
         return parser
     cli.build_parser = build
-sys.argv = ["comanip", "run", "--mode", "es", "--stop-time", "0.01", "--out", sys.argv[1]]
+sys.argv = ["comanip", "run", "--mode", "es", "--stop-time", "0.01", "--out", OUT]
 sys.exit(comanip.command.main())
 """
 
 
-@pytest.mark.parametrize("moment", ["import", "import, in a weakref callback", "parse"])
+@pytest.mark.parametrize("moment", ["import", "import, in a weakref callback", "import, in a module's body",
+                                    "parse"])
 @pytest.mark.parametrize("sig, status", [("SIGTERM", 143), ("SIGINT", 130)])
 def test_a_signal_before_the_run_begins_is_one_line_and_nothing_written(tmp_path, moment, sig, status):
     out = tmp_path / "res"

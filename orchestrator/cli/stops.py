@@ -7,17 +7,20 @@ where it is only noted; ``check()`` raises it at the next safe point.  While the
 steps, the master installs its own handler (it stops between steps and returns
 what was simulated); ``received`` tells afterwards which signal came.
 
-A signal may also land while Python runs a finalizer or a weakref callback (the garbage
-collector's, at any allocation), where an exception cannot propagate: Python would print
-"Exception ignored in ..." with a traceback and go on.  While entered, ``StopRequests`` takes
-such an ``Interrupted`` off that path silently (the signal is already noted): the next
-``check()`` raises it.  After the command's last ``check()`` its work is done, and such a signal
+Two more places where a signal is only noted, for the next ``check()`` to raise: inside an import
+(an extension module that imports as it initialises turns the exception into an ImportError with a
+traceback: numpy's "PyCapsule_Import could not import module 'datetime'"), and a finalizer or a
+weakref callback (the garbage collector's, at any allocation), where an exception cannot propagate:
+Python would print "Exception ignored in ..." and go on; while entered, ``StopRequests`` takes such
+an ``Interrupted`` off that path silently.  After the command's last ``check()`` its work is done, and such a signal
 changes nothing, as one after the command has returned (``comanip.command``).
 """
 
 import contextlib
 import signal
 import sys
+
+from comanip.command import in_import
 
 from .errors import Interrupted
 
@@ -47,7 +50,7 @@ class StopRequests:
     def _handler(self, signum, frame):
         if self.received is None:
             self.received = signum
-        if self._depth == 0 or _in_interruptible_wait(frame):
+        if (self._depth == 0 and not in_import(frame)) or _in_interruptible_wait(frame):
             raise Interrupted(self.received)
 
     def _unraisable_hook(self, info):
