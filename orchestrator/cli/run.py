@@ -455,8 +455,11 @@ class Session:
                 self.out.write(name, data)
             self.stops.check()
 
-        written, skipped = plot_all(self.results, save, T, T0, Phi, F_max, every_step=self.plan.every == 1,
-                                    context=self.context())
+        # A signal must not cut matplotlib's code short (pyparsing's half-built objects then fail in their
+        # __del__ with a traceback): it is noted while a figure is drawn and acted on once it is saved (save).
+        with self.stops.shielded():
+            written, skipped = plot_all(self.results, save, T, T0, Phi, F_max, every_step=self.plan.every == 1,
+                                        context=self.context())
         for name in written:
             print(f"figure: {self.out.path / name}")
         for name, why in skipped.items():
