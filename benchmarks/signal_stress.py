@@ -10,7 +10,8 @@ Clean, whatever the moment:
 * stopped by comanip (exit 130 or 143): one line on stderr naming the signal, no traceback; metrics.json, if
   the folder has one, says ``interrupted`` and lists only files that are there, with their size and SHA-256
   (or ``complete`` if the run had finished, and then every file is there and the line says so);
-* ended by the signal before comanip handles it (the interpreter starting: killed by the signal): nothing written;
+* ended by the signal before comanip handles it (the interpreter starting: killed by SIGTERM, or Python's own
+  KeyboardInterrupt message for SIGINT, with no frame of comanip's in it): nothing written;
 * done before the signal (exit 0): complete;
 and in every case no temporary file or folder left (TMPDIR empty, no ``*.tmp-*`` in the output folder).
 
@@ -25,6 +26,7 @@ import hashlib
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -33,6 +35,13 @@ import time
 from pathlib import Path
 
 COMANIP = [sys.executable, "-m", "comanip"]
+ROOT = Path(__file__).resolve().parents[1]  # the checkout: comanip's own frames are in it (an editable install)
+
+
+def _python_start_up(err):
+    """True if ``err`` is Python's own KeyboardInterrupt from its start-up: no frame of comanip's in it."""
+    frames = [Path(f) for f in re.findall(r'File "([^"]+)"', err)]
+    return err.rstrip().endswith("KeyboardInterrupt") and not any(ROOT in f.parents for f in frames if f.is_absolute())
 
 
 def _run_command(out, stop_time, ssp):
@@ -47,9 +56,11 @@ def _judge(status, err, out, tmp):
     temps = sorted(p.name for p in Path(out).glob("*.tmp-*")) if Path(out).exists() else []
     if left or temps:
         return "temporary left", f"left {left + temps}"
+    files = sorted(p.name for p in Path(out).iterdir()) if Path(out).exists() else []
+    if "Traceback" in err and _python_start_up(err):
+        return "ended in Python's start-up by SIGINT", (None if not files else f"it wrote {files}")
     if "Traceback" in err:
         return "traceback", err[-600:]
-    files = sorted(p.name for p in Path(out).iterdir()) if Path(out).exists() else []
     metrics = Path(out) / "metrics.json"
     record = json.loads(metrics.read_text()) if metrics.exists() else None
     state = (record or {}).get("provenance", {}).get("status")
