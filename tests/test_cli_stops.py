@@ -1,6 +1,7 @@
 """StopRequests (orchestrator/cli/stops.py): a signal that lands in a finalizer or a weakref callback."""
 
 import gc
+import importlib
 import os
 import signal
 import sys
@@ -82,7 +83,6 @@ def test_a_signal_inside_an_import_is_noted_and_check_raises_it(tmp_path, monkey
     (tmp_path / "signalled_during_import.py").write_text(SIGNALLED_MODULE)
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(Interrupted), StopRequests() as stops:
-        import signalled_during_import
-
-        assert signalled_during_import.DONE and stops.received == signal.SIGINT
+        module = importlib.import_module("signalled_during_import")  # written above, not a dependency
+        assert module.DONE and stops.received == signal.SIGINT
         stops.check()
