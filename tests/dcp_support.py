@@ -9,9 +9,7 @@ prerequisite is missing the DCPLib tests skip with a reason naming what to insta
 """
 
 import contextlib
-import fcntl
 import hashlib
-import os
 import shutil
 import socket
 import struct
@@ -27,6 +25,7 @@ from comanip.hil_link.dcp.constants import DataType
 from comanip.orchestrator.hil.dcpx_schema import extract_xsd
 
 from tests.optional import unavailable
+from tests.vendor_build import build_snapshot, file_lock
 
 ROOT = Path(__file__).resolve().parents[1]
 SNAPSHOT = "DCPLib-39e16f0"
@@ -35,10 +34,6 @@ EXAMPLES = "slave master struc_param_slave"  # the example programs the tests ru
 BUILD_TIMEOUT_S = 900
 
 DUMMY_UUID = "4f1c2a8e-1d3b-4c5e-9a7b-0c1d2e3f4a5b"
-
-
-def shared_dir():
-    return Path(os.environ.get("COMANIP_SHARED") or ROOT.parent / "shared")
 
 
 def dummy_description(port=0, host="127.0.0.1"):
@@ -222,62 +217,10 @@ def run_probe(address, cases, first_s=0.15, quiet_s=0.04):
 # ---------------------------------------------------------------------------- DCPLib
 
 
-def _missing_debian():
-    if shutil.which("dpkg") is None:
-        return list(DEBIAN)
-    return [p for p in DEBIAN if subprocess.run(["dpkg", "-s", p], capture_output=True).returncode != 0]
-
-
-@contextlib.contextmanager
-def file_lock(path, timeout_s, what):
-    """An exclusive flock on ``path`` (waits up to ``timeout_s``), so parallel sessions take turns."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as fh:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() > deadline:
-                    unavailable(f"{what} is held by another test session ({path}) for more than {timeout_s:.0f} s")
-                time.sleep(0.2)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
 def dcplib_build(cache):
     """The built DCPLib snapshot (folder with install/, build/, src/); skip or fail if it cannot be had."""
-    shared = shared_dir()
-    tarball = shared / "vendor" / f"{SNAPSHOT}.tar.gz"
-    script = shared / "tools" / "build-dcplib.sh"
-    if not tarball.is_file() or not script.is_file():
-        unavailable(f"the DCPLib snapshot is not there: {tarball} and {script} (set COMANIP_SHARED to the "
-                    f"folder holding vendor/ and tools/)")
-    missing = _missing_debian()
-    if missing:
-        unavailable(f"building DCPLib needs Debian packages {' '.join(missing)} "
-                    f"(apt-get install -y --no-install-recommends {' '.join(missing)})")
-    digest = hashlib.sha256(tarball.read_bytes()).hexdigest()[:16]
-    out = Path(cache.mkdir(f"dcplib-{digest}"))
-    done = out / "BUILT"
-    with file_lock(out / "build.lock", BUILD_TIMEOUT_S, "the DCPLib build"):
-        if not done.is_file():
-            log = out / "build.log"
-            with open(log, "w") as fh:
-                env = dict(os.environ, EXAMPLES=EXAMPLES)
-                try:
-                    r = subprocess.run(["bash", str(script), str(out)], stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                       timeout=BUILD_TIMEOUT_S)
-                except subprocess.TimeoutExpired:
-                    pytest.fail(f"building DCPLib took more than {BUILD_TIMEOUT_S} s (log: {log})")
-            if r.returncode != 0:
-                tail = log.read_text(errors="replace")[-1500:]
-                pytest.fail(f"building DCPLib failed (exit {r.returncode}, log {log}):\n{tail}")
-            done.write_text(digest + "\n")
-    return out
+    return build_snapshot(cache, "DCPLib", SNAPSHOT, "build-dcplib.sh", DEBIAN, BUILD_TIMEOUT_S,
+                          env={"EXAMPLES": EXAMPLES})
 
 
 def build_test_master(build, cache, name="dcp_test_master"):

@@ -23,18 +23,15 @@ What the tests rely on (measured with this snapshot):
   default is 1e-3 s) and must be given ``setFixedStepSize``.
 """
 
-import hashlib
 import os
 import re
-import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tests.dcp_support import file_lock, shared_dir
-from tests.optional import unavailable
+from tests.vendor_build import build_snapshot
 
 __all__ = ["Omsimulator", "omsimulator_build", "failures", "read_mat", "last_per_time", "oms_times",
            "RepositoryCache", "SNAPSHOT"]
@@ -79,50 +76,11 @@ class RepositoryCache:
         return path
 
 
-def _missing_debian():
-    try:
-        return [p for p in DEBIAN if subprocess.run(["dpkg", "-s", p], capture_output=True).returncode != 0]
-    except FileNotFoundError:  # no dpkg: not Debian, cannot tell
-        return list(DEBIAN)
-
-
 def omsimulator_build(cache):
-    """The built OMSimulator snapshot (``cache``: pytest's, or ``RepositoryCache``); skip or fail if it cannot be had.
-
-    Built into ``cache.mkdir('omsimulator-<sha256 of the tarball>')`` under a file lock (parallel
-    sessions wait for one build), marked done by a ``BUILT`` file; a failed build fails with its log's tail.
-    """
-    import pytest
-
-    shared = shared_dir()
-    tarball = shared / "vendor" / f"{SNAPSHOT}.tar.gz"
-    script = shared / "tools" / "build-omsimulator.sh"
-    if not tarball.is_file() or not script.is_file():
-        unavailable(f"the OMSimulator snapshot is not there: {tarball} and {script} (set COMANIP_SHARED to the "
-                    f"folder holding vendor/ and tools/)")
-    digest = hashlib.sha256(tarball.read_bytes()).hexdigest()[:16]
-    out = Path(cache.mkdir(f"omsimulator-{digest}"))
-    done = out / "BUILT"
-    if done.is_file():
-        return Omsimulator(out / "install")
-    missing = _missing_debian()
-    if missing:
-        unavailable(f"building OMSimulator needs Debian packages {' '.join(missing)} "
-                    f"(apt-get install -y --no-install-recommends {' '.join(missing)})")
-    with file_lock(out / "build.lock", BUILD_TIMEOUT_S, "the OMSimulator build"):
-        if not done.is_file():
-            log = out / "build.log"
-            with open(log, "w") as fh:
-                try:
-                    r = subprocess.run(["bash", str(script), str(out)], stdout=fh, stderr=subprocess.STDOUT,
-                                       timeout=BUILD_TIMEOUT_S)
-                except subprocess.TimeoutExpired:
-                    pytest.fail(f"building OMSimulator took more than {BUILD_TIMEOUT_S} s (log: {log})")
-            if r.returncode != 0:
-                tail = log.read_text(errors="replace")[-1500:]
-                pytest.fail(f"building OMSimulator failed (exit {r.returncode}, log {log}):\n{tail}")
-            done.write_text(digest + "\n")
-    return Omsimulator(out / "install")
+    """The built OMSimulator snapshot (``cache``: pytest's, or ``RepositoryCache``); skip or fail if it cannot be had
+    (tests/vendor_build.py)."""
+    return Omsimulator(build_snapshot(cache, "OMSimulator", SNAPSHOT, "build-omsimulator.sh", DEBIAN, BUILD_TIMEOUT_S)
+                       / "install")
 
 
 # ---------------------------------------------------------------------------- its log and results

@@ -41,7 +41,7 @@ def _vendor_sources(cache):
     """The folder the newest ``<shared>/vendor/Reference-FMUs-*.tar.gz`` is extracted to (once), or None."""
     import tarfile
 
-    from tests.dcp_support import shared_dir
+    from tests.vendor_build import shared_dir
 
     tarballs = sorted((shared_dir() / "vendor").glob("Reference-FMUs-*.tar.gz"))
     if not tarballs:
