@@ -247,26 +247,17 @@ def declare_dependencies(root, slave):
     ModelVariables, and ``dependenciesKind`` says "dependent" for each.
     """
     if FMI_VERSION == 3:
-        return _declare_dependencies_fmi3(root, slave)
-    index = {v.name: i + 1 for i, v in enumerate(slave.vars.values())}
-    names = {i: name for name, i in index.items()}
-    outputs = root.find("ModelStructure/Outputs")
-    for unknown in outputs if outputs is not None else ():
-        on = slave.DEPENDENCIES.get(names[int(unknown.get("index"))], ())
-        unknown.set("dependencies", " ".join(str(index[name]) for name in on))
-        if on:
-            unknown.set("dependenciesKind", " ".join("dependent" for _ in on))
-    return root
-
-
-def _declare_dependencies_fmi3(root, slave):
-    """FMI 3.0's form of ``declare_dependencies``: ``<Output valueReference=...>`` elements whose ``dependencies``
-    list value references (section 2.4.8); an empty list: the output depends on no input within a step."""
-    vr_of = {v.name: v.value_reference for v in slave.vars.values()}
-    name_of = {vr: name for name, vr in vr_of.items()}
-    for unknown in root.findall("ModelStructure/Output"):
-        on = slave.DEPENDENCIES.get(name_of[int(unknown.get("valueReference"))], ())
-        unknown.set("dependencies", " ".join(str(vr_of[name]) for name in on))
+        # FMI 3.0 (section 2.4.8): <Output valueReference=...> elements, dependencies as value references
+        ref_of = {v.name: v.value_reference for v in slave.vars.values()}
+        unknowns, key = root.findall("ModelStructure/Output"), "valueReference"
+    else:
+        ref_of = {v.name: i + 1 for i, v in enumerate(slave.vars.values())}
+        outputs = root.find("ModelStructure/Outputs")
+        unknowns, key = (outputs if outputs is not None else ()), "index"
+    name_of = {ref: name for name, ref in ref_of.items()}
+    for unknown in unknowns:
+        on = slave.DEPENDENCIES.get(name_of[int(unknown.get(key))], ())
+        unknown.set("dependencies", " ".join(str(ref_of[name]) for name in on))
         if on:
             unknown.set("dependenciesKind", " ".join("dependent" for _ in on))
     return root
