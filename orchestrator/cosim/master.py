@@ -588,8 +588,11 @@ class CoSimulation:
         if pace:
             rt.prefault(data)
         gc_was_enabled = gc.isenabled()
-        if pace:  # a paced run starts with the garbage collected (an unpaced one need not wait for it: ~9 ms in a
-            gc.collect()  # sweep's worker, for nothing, since no collection runs in the loop anyway)
+        # Collected before the loop, not at some moment later: FMU objects freed earlier in this process run their
+        # finalizers now (the HIL bridge's closes its link to the target that this run may be talking to).
+        # Skipping it (~9 ms in a sweep's worker) was followed by one bridge run of CI's that lost its link's
+        # counters message; kept until that is understood.
+        gc.collect()
         gc.disable()  # the loop makes no cycles; a collection in the middle of it is jitter
         error = interrupted = failed = None
         start = time.perf_counter()
