@@ -59,6 +59,7 @@ def add_parser(sub, name, help_text):
                    help="run this .ssp archive or .ssd file instead of ssp/comanip.ssd")
     p.add_argument("--hil", action="store_true",
                    help="run ssp/comanip-hil.ssd: the controller through the HIL bridge (needs comanip target)")
+    add_native_option(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/)")
     p.add_argument("--output-file", type=Path, default=None, metavar="FILE",
                    help="the CSV of a single mode (fmpy's name); metrics.json and figures go beside it")
@@ -79,6 +80,19 @@ def add_parser(sub, name, help_text):
     p.add_argument("--rt-priority", type=int, default=None, metavar="P",
                    help="with --real-time: SCHED_FIFO priority 1..99, where permitted (else a note, and it runs)")
     p.set_defaults(func=run)
+
+
+def add_native_option(p):
+    """``--native [COMPONENT ...]``: comanip's own system with the native C twins of its FMUs (all, or those named)."""
+    p.add_argument("--native", nargs="*", default=None, metavar="COMPONENT",
+                   help="the native C twins of comanip's FMUs (docs/native-twins.md) instead of the pythonfmu ones: "
+                        "for every component, or only those named (e.g. --native Controller)")
+
+
+def native_of(args):
+    """What ``open_system``'s ``native`` takes from ``--native``: False, True (all) or the component names."""
+    native = getattr(args, "native", None)
+    return False if native is None else (list(native) if native else True)
 
 
 def check_real_time_options(args):
@@ -164,7 +178,7 @@ def run(args):
     else:
         out = OutputFolder(args.out if args.out is not None else Path("results"))
     out.check()
-    with StopRequests() as stops, open_system(args.ssp, hil=args.hil) as opened:
+    with StopRequests() as stops, open_system(args.ssp, hil=args.hil, native=native_of(args)) as opened:
         show, ssd_shown = opened.show, opened.shown
         try:
             plan = make_plan(request, opened, on_build=_say_building)
@@ -282,7 +296,10 @@ class Session:
             "modes": list(plan.modes),
             "fmus": {comp: {"file": f.shown, "sha256": pv.sha256(f.path), "model_name": f.md.modelName,
                             "model_identifier": f.md.coSimulation.modelIdentifier, "guid": f.md.guid,
-                            "fmi_version": f.md.fmiVersion, "generation_tool": f.md.generationTool}
+                            "fmi_version": f.md.fmiVersion, "generation_tool": f.md.generationTool,
+                            # the native C twins need no execution tool; pythonfmu's FMUs need Python
+                            "implementation": "Python (pythonfmu)" if f.md.coSimulation.needsExecutionTool
+                            else "native C"}
                      for comp, f in plan.fmus.items()},
             "parameters": self.applied,
             "notes": list(plan.notes),

@@ -1,6 +1,7 @@
 """comanip ssp: SSP 1.0 archives of the system.
 
-  comanip ssp pack [--out comanip.ssp] [--ssd FILE]   the system, its FMUs and parameter sets in one archive
+  comanip ssp pack [--out comanip.ssp] [--ssd FILE] [--native]
+                                                      the system, its FMUs and parameter sets in one archive
   comanip ssp validate FILE                           an .ssp or .ssd against the SSP 1.0 XSDs and our rules
   comanip ssp unpack FILE FOLDER                      extract an archive safely into a new or empty folder
   comanip ssp repack FOLDER --out FILE                zip an unpacked (edited) archive folder back
@@ -27,6 +28,9 @@ def add_parser(sub, name, help_text):
                     help="the archive to write (default: %(default)s)")
     pk.add_argument("--ssd", type=Path, default=None, metavar="FILE",
                     help="the system description to pack (default: ssp/comanip.ssd)")
+    pk.add_argument("--native", action="store_true",
+                    help="pack the native C twins of comanip's FMUs (docs/native-twins.md) instead of the pythonfmu "
+                         "ones (the HIL bridge has none)")
     pk.set_defaults(func=run_pack)
     va = ssp.add_parser("validate", help="check an .ssp or .ssd against the SSP 1.0 XSDs and semantic rules",
                         description="Check an .ssp archive or .ssd file: the SSP 1.0 XSDs shipped with fmpy, then "
@@ -76,7 +80,8 @@ def run_pack(args):
     _check_target_file("--out", args.out)
     busy(f"packing {args.out} (the FMUs are built first if they are missing or stale) ...")
     try:
-        out = pack(args.out, ssd=args.ssd or SSP_DIR / "comanip.ssd")
+        ssd = args.ssd or SSP_DIR / "comanip.ssd"
+        out = pack(args.out, ssd=ssd, fmu_paths=_native_fmus(ssd) if args.native else None)
     except (SSPError, BuildError) as exc:
         raise UserError(str(exc)) from None
     except OSError as exc:
@@ -84,6 +89,20 @@ def run_pack(args):
     problems = validate(out)
     print(f"wrote {out} ({out.stat().st_size} bytes); validation: {'ok' if not problems else problems}")
     return 0 if not problems else 1
+
+
+def _native_fmus(ssd):
+    """{model identifier: FMU} for packing ``ssd`` with the native twins: those of comanip's models, the pythonfmu
+    build for an FMU that has none (the HIL bridge; building it needs Python's shared library)."""
+    from ..fmu_build import fmu_paths
+    from ..native_build import native_fmu_paths
+    from ..system.ssd import read_ssd
+
+    fmus = dict(native_fmu_paths())
+    stems = {Path(c.source).stem for c in read_ssd(ssd).components.values()}
+    if stems - set(fmus):
+        fmus = {**fmu_paths(), **fmus}
+    return fmus
 
 
 def run_validate(args):

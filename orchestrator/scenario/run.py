@@ -74,12 +74,14 @@ class Outcome:
 
 
 def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv=(), parameters=None,
-             output_every=None):
+             output_every=None, native=False):
     """Co-simulate a system (default: the paper scenario) and return its ``Outcome``.
 
     ssp: an .ssp archive or .ssd file; mode: 'es', 'baseline' or 'both'; stop_time, step [s];
     scheme: 'gauss-seidel' or 'jacobi'; ssv: parameter set files; parameters: {'Component.name':
     value} over the system's and the files'.  Values are checked as ``comanip run`` checks them.
+    native: True for the native C twins of comanip's FMUs, or the component names that take theirs
+    (docs/native-twins.md; comanip's own system only).
     """
     if mode not in (None, "both", *MODES):
         from ..errors import UserError
@@ -87,7 +89,7 @@ def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv
         raise UserError(f"mode {mode!r}: es, baseline or both")
     request = RunRequest(mode=mode, stop_time=stop_time, step=step, scheme=scheme, ssv=list(ssv),
                          parameters=dict(parameters or {}), output_every=output_every)
-    with open_system(ssp, option="ssp") as opened:
+    with open_system(ssp, option="ssp", native=native) as opened:
         plan = make_plan(request, opened)
         outcome = Outcome(plan)
         for m in plan.modes:

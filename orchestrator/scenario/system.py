@@ -19,7 +19,8 @@ from pathlib import Path
 from .. import SSP_DIR
 from ..errors import SimulationError, UserError
 
-__all__ = ["OpenSystem", "Fmu", "open_system", "describe_fmus", "DEFAULT_SSD", "HIL_SSD"]
+__all__ = ["OpenSystem", "Fmu", "open_system", "describe_fmus", "use_native", "NATIVE_MODELS", "DEFAULT_SSD",
+           "HIL_SSD"]
 
 DEFAULT_SSD = SSP_DIR / "comanip.ssd"  # the paper scenario
 HIL_SSD = SSP_DIR / "comanip-hil.ssd"  # the same with the controller through the HIL bridge
@@ -72,13 +73,52 @@ def _extracted_fmus(show):
     return sub
 
 
+NATIVE_MODELS = ("ComanipPlant", "ComanipHuman", "ComanipController")  # the FMUs with a native C twin
+
+
+def use_native(system, components=None):
+    """Point the components of comanip's own system at the native twins of their FMUs (docs/native-twins.md).
+
+    ``components``: the component names to switch (None: every one whose FMU has a twin; the HIL bridge has
+    none and stays).  A source ``resources/<Model>.fmu`` becomes ``resources/native/<Model>.fmu``, and
+    ``resources/fmi3/<Model>.fmu`` ``resources/native/fmi3/<Model>.fmu``; ``fmu_build.find_fmu`` builds them.
+    Returns the names switched.  UserError for a component that is not there or has no native twin.
+    """
+    names = list(system.components) if components is None else list(components)
+    switched = []
+    for name in names:
+        comp = system.components.get(name)
+        if comp is None:
+            raise UserError(f"--native {name}: the system has no component {name} "
+                            f"(it has {', '.join(system.components)})")
+        source = Path(comp.source)
+        native = source.parent.name == "native" or source.parent.parent.name == "native"
+        twin = source.stem in NATIVE_MODELS and source.suffix == ".fmu" and (
+            source.parent == Path("resources") or source.parent == Path("resources/fmi3") or native)
+        if not twin:
+            if components is None:
+                continue  # (the bridge, another tool's FMU): it runs as it is
+            raise UserError(f"--native {name}: its FMU {comp.source} has no native twin (comanip's own "
+                            f"{', '.join(NATIVE_MODELS)} have)")
+        if not native:
+            fmi3 = source.parent.name == "fmi3"
+            comp.source = str(Path("resources/native") / ("fmi3" if fmi3 else "") / source.name)
+        switched.append(name)
+    return switched
+
+
 @contextlib.contextmanager
-def open_system(path=None, *, hil=False, option="--ssp"):
+def open_system(path=None, *, hil=False, option="--ssp", native=False):
     """Yield the ``OpenSystem`` of ``path`` (an .ssp archive or .ssd file; default comanip's paper scenario).
 
-    ``hil``: comanip's HIL system instead (ssp/comanip-hil.ssd); ``option``: how messages name ``path``.
+    ``hil``: comanip's HIL system instead (ssp/comanip-hil.ssd); ``option``: how messages name ``path``;
+    ``native``: True for every component's native twin, or the component names that take theirs (comanip's
+    own system only: an archive brings its FMUs; ``use_native``).
     UserError (one line) for a file that is missing, not a regular file or not a valid system.
     """
+    if native and path is not None:
+        raise UserError(f"--native runs comanip's own system with the native FMUs: for {option} {path}, pack it "
+                        "with them (comanip ssp pack --native)")
     from ..system.ssd import SSPError, read_ssd
 
     if hil and path is not None:
@@ -114,6 +154,8 @@ def open_system(path=None, *, hil=False, option="--ssp"):
         system = read_ssd(path)
     except SSPError as exc:
         raise UserError(str(exc)) from None
+    if native:
+        use_native(system, None if native is True else native)
     yield OpenSystem(system, str(path), _extracted_fmus(lambda text: text))
 
 

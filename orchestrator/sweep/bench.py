@@ -51,10 +51,11 @@ def _cpu():
     return t.user + t.system
 
 
-def measure(workers, points, stop_time, in_process, folder):
+def measure(workers, points, stop_time, in_process, folder, native=False):
+    """One sweep of ``points`` copies of the paper scenario on ``workers`` workers (``native``: the C twins)."""
     spec = _spec(points, stop_time, folder)
     options = SweepOptions(table=Path(folder) / f"bench{workers}.parquet", workers=workers, in_process=in_process,
-                           recycle_after=0, progress=False, stream=open(os.devnull, "w"))
+                           native=native, recycle_after=0, progress=False, stream=open(os.devnull, "w"))
     plan = prepare(spec, options)
     marks = {"begin": time.perf_counter()}
     rows = []

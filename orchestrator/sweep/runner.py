@@ -66,6 +66,7 @@ class SweepOptions:
     workers: int = None  # LocalCluster worker processes (default: one per core)
     scheduler: str = None  # tcp://HOST:PORT of an existing cluster
     in_process: bool = False  # the in-process closed loop instead of the FMUs
+    native: bool = False  # the native C twins of comanip's FMUs (docs/native-twins.md)
     recycle_after: int = DEFAULT_RECYCLE_AFTER  # 0: never
     progress: bool = None  # None: on a terminal only
     ssp: Path = None  # overrides the spec's system
@@ -128,7 +129,9 @@ def prepare(spec, options):
 
     system_path = options.ssp or spec.system
     option = "--ssp" if options.ssp else f"{spec.path}: system"
-    with open_system(system_path, option=option) as opened:
+    if options.native and options.in_process:
+        raise SpecError("--native and --in-process: the in-process loop runs no FMUs; give one of them")
+    with open_system(system_path, option=option, native=options.native) as opened:
         system, shown = opened.system, opened.shown
         system_path = system_path or shown
         if options.in_process and set(system.components) != {"Plant", "Human", "Controller"}:
@@ -175,8 +178,10 @@ def prepare(spec, options):
                           "step": step, "in_process": options.in_process, "floquet": floquet})
             inputs.append({**point, **{t: assigned[t] for t in derived}})
         units = _units(spec, input_columns, variables)
-        fingerprint = spec.fingerprint(extra={"in_process": options.in_process, "system": str(system_path),
-                                              "ssv": [str(s) for s in options.ssv]})
+        extra = {"in_process": options.in_process, "system": str(system_path), "ssv": [str(s) for s in options.ssv]}
+        if options.native:  # (a table of the pythonfmu FMUs keeps the fingerprint it had)
+            extra["native"] = True
+        fingerprint = spec.fingerprint(extra=extra)
         digest, payload = system_payload(system, with_fmus=not options.in_process)
     for t in tasks:
         t["digest"] = digest
