@@ -1,0 +1,78 @@
+"""The native twins from the command line: ``comanip run --native``, ``comanip ssp pack --native`` (issue 30, item 2).
+
+End to end, as a user calls them (subprocesses): the run's CSV equals the pythonfmu run's byte for byte,
+metrics.json names the implementation of every FMU, a packed native archive carries FMUs that need no
+execution tool and runs to the same numbers, and the option's misuses end with one line and exit 2.
+"""
+
+import json
+import subprocess
+import sys
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+
+COMANIP = [sys.executable, "-m", "comanip"]
+
+
+def comanip(*args, cwd=None):
+    return subprocess.run([*COMANIP, *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """{kind: output folder} of a 0.3 s run of the paper scenario, both modes: pythonfmu, native, native controller."""
+    out = {}
+    for kind, extra in (("pythonfmu", []), ("native", ["--native"]), ("mixed", ["--native", "Controller"])):
+        folder = tmp_path_factory.mktemp(kind)
+        run = comanip("run", "--stop-time", "0.3", "--no-plots", "--out", str(folder), *extra)
+        assert run.returncode == 0, run.stdout + run.stderr
+        out[kind] = folder
+    return out
+
+
+@pytest.mark.parametrize("kind", ["native", "mixed"])
+def test_comanip_run_native_writes_the_pythonfmu_runs_csv_byte_for_byte(runs, kind):
+    for mode in ("es", "baseline"):
+        assert (runs[kind] / f"{mode}.csv").read_bytes() == (runs["pythonfmu"] / f"{mode}.csv").read_bytes(), mode
+
+
+def test_metrics_json_names_the_implementation_of_every_fmu(runs):
+    def implementations(kind):
+        fmus = json.loads((runs[kind] / "metrics.json").read_text())["provenance"]["fmus"]
+        return {comp: f["implementation"] for comp, f in fmus.items()}
+
+    assert implementations("pythonfmu") == dict.fromkeys(("Plant", "Human", "Controller"), "Python (pythonfmu)")
+    assert implementations("native") == dict.fromkeys(("Plant", "Human", "Controller"), "native C")
+    assert implementations("mixed") == {"Plant": "Python (pythonfmu)", "Human": "Python (pythonfmu)",
+                                        "Controller": "native C"}
+
+
+def test_ssp_pack_native_carries_the_twins_and_runs_to_the_same_numbers(runs, tmp_path):
+    archive = tmp_path / "native.ssp"
+    pack = comanip("ssp", "pack", "--native", "--out", str(archive))
+    assert pack.returncode == 0, pack.stdout + pack.stderr
+    assert "validation: ok" in pack.stdout
+    with zipfile.ZipFile(archive) as z:
+        for name in ("ComanipPlant", "ComanipHuman", "ComanipController"):
+            z.extract(f"resources/{name}.fmu", tmp_path)
+            md = read_model_description(str(tmp_path / "resources" / f"{name}.fmu"))
+            assert md.coSimulation.needsExecutionTool is False, name
+    out = tmp_path / "out"
+    run = comanip("run", "--ssp", str(archive), "--stop-time", "0.3", "--no-plots", "--out", str(out))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert (out / "es.csv").read_bytes() == (runs["pythonfmu"] / "es.csv").read_bytes()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--native", "Robot"], "--native Robot: the system has no component Robot"),
+    (["--native", "--ssp", "x.ssp"], "--native runs comanip's own system with the native FMUs"),
+])
+def test_native_misuse_ends_with_one_line_and_exit_2(tmp_path, args, words):
+    (tmp_path / "x.ssp").write_bytes(b"")
+    run = comanip("run", "--stop-time", "0.01", "--no-plots", "--out", str(tmp_path / "out"), *args, cwd=tmp_path)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert words in run.stderr
+    assert "Traceback" not in run.stderr
+    assert not (tmp_path / "out").exists()
