@@ -53,9 +53,9 @@ cm_fault cm_arm_plant_mass(const cm_arm_plant *p, double t, double *m, cm_messag
 /* ArmPlant.outputs(t): q, q', x, y, m(t), F_load (PLANT_OUTPUTS' order); m(t) as C computes it (an infinity where
  * Python raises OverflowError: cm_arm_plant_mass tells) */
 void cm_arm_plant_outputs(const cm_arm_plant *p, double t, double out[9]);
-/* ArmPlant.step: from t over h [s] with tau [N m], F_H [N] held; out = the outputs at t + h. On a fault
- * (CM_FAULT_DIVERGED: PlantDiverged; CM_FAULT_FAILED "float division by zero" for h == 0, as Python's
- * ZeroDivisionError) the state is unchanged and out untouched. */
+/* ArmPlant.step: from t over h [s] with tau [N m], F_H [N] held; out = the outputs at t + h (untouched on a fault).
+ * CM_FAULT_DIVERGED (PlantDiverged): the state is unchanged.  h == 0: CM_FAULT_FAILED "float division by zero"
+ * (Python's ZeroDivisionError, raised after it has stored the new pose: so does C). */
 cm_fault cm_arm_plant_step(cm_arm_plant *p, double t, double h, double tau1, double tau2, double fx, double fy,
                            double out[9], cm_message *why);
 
