@@ -8,7 +8,8 @@ but the command's output (the case's folder, the FMU cache folder and the reposi
 before and after), no temporary file or folder left (a private TMPDIR, and no ``*.tmp-*``), and no
 complete-looking result (the outputs the command would write do not exist).
 
-FMU cases go through fmpy's ``FMU2Slave`` with fmpy's own calls, as a careless host makes them: each ends in a
+FMU cases go through fmpy's ``FMU2Slave`` with fmpy's own calls, as a careless host makes them, against the
+pythonfmu FMUs and against their native twins (docs/native-twins.md; the HIL bridge has none): each ends in a
 call that must return fmi2Error (never fmi2Fatal, never fmi2OK) with a message naming the instance and what
 was refused, and leave the FMU's values as they were.
 """
@@ -32,6 +33,7 @@ from comanip.orchestrator.fmu_build import DEFAULT_FMU_DIR
 
 from tests.gallery import archive_cases
 from tests.gallery.archive_cases import Bench, Case
+from tests.native_fmus import KINDS, NATIVE_MODELS, native_fmus  # noqa: F401 (native_fmus: a fixture)
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -298,6 +300,9 @@ def _fmu_cases():
 
 
 FMU_CASES = _fmu_cases()
+# every case against the pythonfmu FMUs and their native twins (docs/native-twins.md; the bridge has no native twin)
+FMU_RUNS = [(case, kind) for case in FMU_CASES for kind in KINDS
+            if kind == "pythonfmu" or case.fmu in NATIVE_MODELS]
 
 
 @pytest.fixture(scope="module")
@@ -305,6 +310,18 @@ def unzipped(fmus):
     from fmpy import extract
 
     dirs = {name: extract(str(path)) for name, path in fmus.items()}
+    yield dirs
+    import shutil
+
+    for d in dirs.values():
+        shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def unzipped_native(request):
+    from fmpy import extract
+
+    dirs = {name: extract(str(path)) for name, path in request.getfixturevalue("native_fmus").items()}
     yield dirs
     import shutil
 
@@ -371,10 +388,14 @@ class _Host:
         return getattr(f, what)()
 
 
-@pytest.mark.parametrize("case", FMU_CASES, ids=[c.name for c in FMU_CASES])
-def test_fmu_case(case, fmus, unzipped, hil_target):
+@pytest.mark.parametrize("case,kind", FMU_RUNS, ids=[f"{c.name} ({kind})" for c, kind in FMU_RUNS])
+def test_fmu_case(case, kind, request, hil_target):
     from fmpy.fmi1 import FMICallException
 
+    if kind == "native":
+        fmus, unzipped = request.getfixturevalue("native_fmus"), request.getfixturevalue("unzipped_native")
+    else:
+        fmus, unzipped = request.getfixturevalue("fmus"), request.getfixturevalue("unzipped")
     host = _Host(fmus[case.fmu], unzipped[case.fmu], "careless")
     try:
         calls = list(case.calls)

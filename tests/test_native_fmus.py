@@ -17,6 +17,8 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
+from tests.native_fmus import built_native_fmus
+
 MODELS = ("ComanipPlant", "ComanipHuman", "ComanipController")
 H = 1e-4
 OK, WARNING, ERROR = 0, 1, 3
@@ -36,14 +38,9 @@ def twins(tmp_path_factory):
     """{fmi: {model: (pythonfmu FMU, native FMU)}} for FMI 2.0 and 3.0 (the native ones built for this machine)."""
     from comanip.orchestrator.fmu_build import fmu_paths
 
-    try:
-        from comanip.orchestrator.native_build import build_native_fmus
-    except ImportError as exc:
-        pytest.fail(f"comanip.orchestrator.native_build.build_native_fmus is missing ({exc})")
     out = {}
     for fmi in (2, 3):
-        built = build_native_fmus(tmp_path_factory.mktemp(f"native{fmi}"), fmi=fmi, platforms=("host",))
-        native = {name: (value[0] if isinstance(value, tuple) else value) for name, value in built.items()}
+        native = built_native_fmus(tmp_path_factory.mktemp(f"native{fmi}"), fmi=fmi)
         python = fmu_paths(fmi=fmi)
         out[fmi] = {name: (python[name], native[name]) for name in MODELS}
     return out
