@@ -13,6 +13,10 @@
   none, for every comanip FMU), a host that adds up h
   and clips its last step at its stop time (OMSimulator) runs to its end.  The refused calls
   themselves are cases of the malformed-input gallery (tests/test_malformed_gallery.py, items 23.x).
+
+The tests of what any host relies on run against the native twins too (docs/native-twins.md: ``kind``
+"native"), but for the HIL bridge (it has no native twin), ``comanip run`` (the master's ``--native`` is
+tested with the CLI) and the exit handler (a pythonfmu matter: the native FMUs have no Python to lose).
 """
 
 import os
@@ -31,12 +35,26 @@ from fmpy.fmi2 import FMU2Slave
 from tests.fmu_cycles import instance_cycles
 from tests.fmu_driver import Driven
 from tests.native.hostrun import clean_env, run_host
+from tests.native_fmus import KINDS, NATIVE_MODELS, native_fmus  # noqa: F401 (native_fmus: a fixture)
 from tests.omsimulator_support import oms_times
 from tests.optional import c_compiler
 
 ROOT = Path(__file__).resolve().parents[1]
 NAMES = ("ComanipPlant", "ComanipHuman", "ComanipController", "ComanipBridge")
 H = 1e-4
+
+
+def _fmus(request, kind):
+    """{model identifier: path} of the FMUs of ``kind`` (tests.native_fmus.KINDS)."""
+    return request.getfixturevalue("native_fmus" if kind == "native" else "fmus")
+
+
+def _names(kind):
+    return NATIVE_MODELS if kind == "native" else NAMES
+
+
+# (model, kind) of every FMU of both kinds
+RUNS = [(name, kind) for kind in KINDS for name in _names(kind)]
 
 # folder names users' paths contain (the wrapper crashed on all but the first)
 FOLDERS = ["a b", "a%b", "a#b", "a%20b", "é", "\u202e", "\u05d0\u05d1", "日本語", os.fsdecode(b"latin1_\xe9")]
@@ -64,14 +82,16 @@ for fmu in fmus:
 """
 
 
+@pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("folder", FOLDERS, ids=[repr(f) for f in FOLDERS])
-def test_every_fmu_runs_unpacked_under_any_folder_name(fmus, tmp_path, folder):
+def test_every_fmu_runs_unpacked_under_any_folder_name(request, kind, tmp_path, folder):
+    fmus, names = _fmus(request, kind), _names(kind)
     where = os.path.join(os.fsencode(tmp_path), os.fsencode(folder))
     os.makedirs(where)
-    proc = subprocess.run([sys.executable, "-c", PATH_CHILD, where, *(str(fmus[n]) for n in NAMES)],
+    proc = subprocess.run([sys.executable, "-c", PATH_CHILD, where, *(str(fmus[n]) for n in names)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f"exit {proc.returncode}:\n{proc.stdout}\n{proc.stderr[-3000:]}"
-    assert proc.stdout.split() == [w for n in NAMES for w in ("ok", n)]
+    assert proc.stdout.split() == [w for n in names for w in ("ok", n)]
 
 
 def test_comanip_run_with_its_temporary_folder_under_such_a_name(fmus, tmp_path):
@@ -90,10 +110,10 @@ def test_comanip_run_with_its_temporary_folder_under_such_a_name(fmus, tmp_path)
 
 # ------------------------------------------------------------------ memory
 
-@pytest.mark.parametrize("name", NAMES)
-def test_two_hundred_instantiate_free_cycles_do_not_grow_the_process(fmus, name):
+@pytest.mark.parametrize("name,kind", RUNS)
+def test_two_hundred_instantiate_free_cycles_do_not_grow_the_process(request, name, kind):
     """< 4 MiB per 200 cycles (the issue's 20 MiB per 1,000); before: ~0.3-0.5 MiB per cycle."""
-    grew = instance_cycles(fmus[name], 200)
+    grew = instance_cycles(_fmus(request, kind)[name], 200)
     assert grew["rss_mib"] < 4.0, grew
     assert grew["sys_path"] == 0  # pythonfmu's sys.path entry of each instance is taken off again
 
@@ -146,8 +166,9 @@ def _slave(fmu, name="host", guid=None):
     return fmu_, md, messages, callbacks
 
 
-def test_a_wrong_guid_is_refused_at_instantiate_with_a_message(fmus):
-    fmu, md, messages, callbacks = _slave(fmus["ComanipController"], "careless",
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_wrong_guid_is_refused_at_instantiate_with_a_message(request, kind):
+    fmu, md, messages, callbacks = _slave(_fmus(request, kind)["ComanipController"], "careless",
                                           guid="{00000000-0000-0000-0000-000000000000}")
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(callbacks=callbacks)
@@ -158,8 +179,9 @@ def test_a_wrong_guid_is_refused_at_instantiate_with_a_message(fmus):
     fmu.freeLibrary()
 
 
-def test_the_fmu_state_restores_the_state_machines_state_and_reset_starts_over(fmus):
-    d = Driven(fmus["ComanipController"])
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_fmu_state_restores_the_state_machines_state_and_reset_starts_over(request, kind):
+    d = Driven(_fmus(request, kind)["ComanipController"])
     try:
         d.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)
         state = d.fmu.getFMUstate()
@@ -218,14 +240,21 @@ def _measured_dependencies(fmu, vr, inputs, outputs, step=H, steps=3, nudge=1e-3
     return measured, fmu.getReal(out_vrs) != before
 
 
-@pytest.mark.parametrize("direct", ["1", "0"], ids=["shim's direct path", "through pythonfmu"])
-@pytest.mark.parametrize("name", ["ComanipPlant", "ComanipHuman", "ComanipController"])
-def test_each_outputs_declared_dependencies_are_the_inputs_that_move_it_within_a_step(fmus, name, direct,
+# the pythonfmu FMUs through the shim's direct path and through pythonfmu; the native ones (no such switch)
+DEPENDENCY_RUNS = [(name, direct, kind) for name in NATIVE_MODELS
+                   for direct, kind in (("1", "pythonfmu"), ("0", "pythonfmu"), ("1", "native"))]
+
+
+@pytest.mark.parametrize("name,direct,kind", DEPENDENCY_RUNS,
+                         ids=[f"{n}-{'native' if k == 'native' else 'direct' if d == '1' else 'through pythonfmu'}"
+                              for n, d, k in DEPENDENCY_RUNS])
+def test_each_outputs_declared_dependencies_are_the_inputs_that_move_it_within_a_step(request, name, direct, kind,
                                                                                        monkeypatch):
     """Per output: the inputs its ``dependencies`` names are the inputs that change it when set between two
     steps.  For comanip's FMUs that is none (each output is computed in fmi2DoStep from the inputs set before
     it and only read afterwards), which the modelDescription must then say, not leave out."""
     monkeypatch.setenv("COMANIP_SHIM_DIRECT", direct)
+    fmus = _fmus(request, kind)
     declared = _declared_dependencies(fmus[name])
     d = Driven(fmus[name])
     try:
@@ -267,13 +296,14 @@ def test_the_hil_bridges_declared_dependencies_are_the_inputs_that_move_its_outp
     assert stepped
 
 
+@pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("stop", [10.0, 5.0], ids=["10 s: a sliver of 9.97e-12 s", "5 s: 1.7e-8 h short"])
-def test_the_controller_runs_on_a_host_grid_that_adds_up_h_and_clips_its_last_step(fmus, stop):
+def test_the_controller_runs_on_a_host_grid_that_adds_up_h_and_clips_its_last_step(request, kind, stop):
     """OMSimulator's grid: t_k+1 = t_k + h added up, the last step clipped at the stop time.  Stop 10 s: 100,000
     steps reach 9.999999999990033, then a step of 9.97e-12 s (shorter than 2e-6 h: nothing to do, the outputs
     unchanged); stop 5 s: the last of 50,000 steps is 1.7e-8 h short of h (it ends on t_start + k h)."""
     times = oms_times(stop, H)
-    d = Driven(fmus["ComanipController"])
+    d = Driven(_fmus(request, kind)["ComanipController"])
     try:
         for t, t_next in zip(times[:-2], times[1:-1]):
             d.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=t_next - t)
