@@ -614,3 +614,38 @@ def test_the_messages_name_numbers_as_python_writes_them(twins, unzipped):
         native.free()
     assert answers[1] == answers[0]
     assert re.search(r"t = 1e\+22 s", answers[0][0][0][1]), answers[0]
+
+
+# (query, status kind): pythonfmu's answer (status, words); fmi2LastSuccessfulTime 2, fmi2Terminated 3
+STATUS_QUERIES = [("getStatus", 0, ERROR, "FMI function not supported: fmi2GetStatus"),
+                  ("getRealStatus", 0, 2, "Invalid status inquiry for fmi2GetRealStatus"),
+                  ("getIntegerStatus", 0, 2, "FMI function not supported: fmi2GetIntegerStatus"),
+                  ("getBooleanStatus", 0, 2, "FMI function not supported: fmi2GetBooleanStatus"),
+                  ("getStringStatus", 0, 2, "FMI function not supported: fmi2GetStringStatus"),
+                  ("getBooleanStatus", 3, OK, None), ("getRealStatus", 2, OK, None)]
+
+
+@pytest.mark.parametrize("query,kind,status,words", STATUS_QUERIES, ids=[f"{q}({k})" for q, k, _, _ in STATUS_QUERIES])
+def test_fmi2_the_status_queries_are_answered_as_pythonfmu_answers_them(twins, unzipped, query, kind, status, words):
+    """The same statuses; pythonfmu (cppfmu) logs its words with no instance name and no category, the native FMU
+    the same words after "<instanceName>: ", under comanip.call.  fmi2Terminated is false for both; the
+    fmi2LastSuccessfulTime the native FMU answers is where its last step ended (pythonfmu's: NaN)."""
+    python, native = _pair(twins, unzipped, 2, "ComanipController", "careless")
+    answers = []
+    try:
+        for host in (python, native):
+            for call in INIT2 + [("doStep", 0.0, H), ("doStep", H, H)]:
+                host.call(*call)
+            answers.append(host.call(query, kind))
+    finally:
+        python.free()
+        native.free()
+    (status_p, value_p, log_p), (status_n, value_n, log_n) = answers
+    assert status_p == status_n == status
+    if words is None:
+        assert log_p == log_n == []
+        assert value_n == (False if query == "getBooleanStatus" else 2 * H)
+        assert value_p is False if query == "getBooleanStatus" else math.isnan(value_p)
+    else:
+        assert log_p == [(status, words, "")]
+        assert log_n == [(status, f"careless: {words}", "comanip.call")]

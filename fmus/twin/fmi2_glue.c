@@ -5,8 +5,9 @@
  * declares it does not support), the rules themselves in twin_state.c.
  *
  * Every call on an instance: a NULL instance is fmi2Error; a call the state machine does not allow there is
- * refused (fmi2Error, a message, nothing changed); then the rule.  Statuses: fmi2OK, fmi2Warning (a multi-step's
- * one-time warning is logged, the call itself is fmi2OK) or fmi2Error; never fmi2Discard, fmi2Pending or fmi2Fatal.
+ * refused (fmi2Error, a message, nothing changed); then the rule.  Statuses: fmi2OK or fmi2Error (a multi-step's
+ * one-time warning is logged, the call itself is fmi2OK), fmi2Discard only from the status queries as pythonfmu
+ * answers them; never fmi2Pending or fmi2Fatal.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -472,27 +473,46 @@ fmi2Status fmi2CancelStep(fmi2Component c)
     return fmi2Error;
 }
 
-/* pythonfmu answers the status queries with fmi2Error, "FMI function not supported" (cppfmu) */
-#define NO_STATUS(fn)                                                                                     \
-    ENTER(c, MASK_STATUS, fn)                                                                             \
-    (void)s_kind, (void)value;                                                                            \
-    return (fmi2Status)cm_refuse(s, CM_FAULT_CALL, "FMI function not supported: %s (the FMU never has a " \
-                                 "step in progress)", fn);
+/* The status queries (there is never a step in progress to ask about), answered as pythonfmu (cppfmu) answers
+ * them: fmi2GetStatus fmi2Error, the others fmi2Discard but for fmi2LastSuccessfulTime (the time the last step
+ * ended: pythonfmu answers NaN) and fmi2Terminated (false: the FMU never asks to end the simulation). */
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s_kind, fmi2Status *value)
+{
+    (void)s_kind, (void)value;
+    ENTER(c, MASK_STATUS, "fmi2GetStatus")
+    return (fmi2Status)cm_refuse(s, CM_FAULT_CALL, "FMI function not supported: fmi2GetStatus");
+}
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s_kind, fmi2Status *value) { NO_STATUS("fmi2GetStatus") }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s_kind, fmi2Real *value)
 {
-    NO_STATUS("fmi2GetRealStatus")
+    ENTER(c, MASK_STATUS, "fmi2GetRealStatus")
+    if (s_kind != fmi2LastSuccessfulTime || value == NULL) {
+        return (fmi2Status)cm_answer(s, fmi2Discard, CM_FAULT_CALL, "Invalid status inquiry for fmi2GetRealStatus");
+    }
+    *value = cm_current_time(s);
+    return fmi2OK;
 }
+
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s_kind, fmi2Integer *value)
 {
-    NO_STATUS("fmi2GetIntegerStatus")
+    (void)s_kind, (void)value;
+    ENTER(c, MASK_STATUS, "fmi2GetIntegerStatus")
+    return (fmi2Status)cm_answer(s, fmi2Discard, CM_FAULT_CALL, "FMI function not supported: fmi2GetIntegerStatus");
 }
+
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s_kind, fmi2Boolean *value)
 {
-    NO_STATUS("fmi2GetBooleanStatus")
+    ENTER(c, MASK_STATUS, "fmi2GetBooleanStatus")
+    if (s_kind != fmi2Terminated || value == NULL) {
+        return (fmi2Status)cm_answer(s, fmi2Discard, CM_FAULT_CALL, "FMI function not supported: fmi2GetBooleanStatus");
+    }
+    *value = fmi2False;
+    return fmi2OK;
 }
+
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s_kind, fmi2String *value)
 {
-    NO_STATUS("fmi2GetStringStatus")
+    (void)s_kind, (void)value;
+    ENTER(c, MASK_STATUS, "fmi2GetStringStatus")
+    return (fmi2Status)cm_answer(s, fmi2Discard, CM_FAULT_CALL, "FMI function not supported: fmi2GetStringStatus");
 }

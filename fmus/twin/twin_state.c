@@ -58,12 +58,15 @@ int cm_refuse(cm_instance *s, cm_fault fault, const char *format, ...)
     return CM_STATUS_ERROR;
 }
 
-void cm_note(cm_instance *s, const char *format, ...)
+int cm_answer(cm_instance *s, int status, cm_fault fault, const char *format, ...)
 {
+    char category[64];
+    snprintf(category, sizeof category, "comanip.%s", cm_fault_name(fault));
     va_list args;
     va_start(args, format);
-    emit(s, CM_STATUS_OK, "logAll", format, args);
+    emit(s, status, category, format, args);
     va_end(args);
+    return status;
 }
 
 static void warn(cm_instance *s, const char *format, ...)

@@ -99,10 +99,11 @@ int cm_refuse(cm_instance *s, cm_fault fault, const char *format, ...)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
-/* log "<name>: <text>" with CM_STATUS_OK under "logAll" (only while logging is on) */
-void cm_note(cm_instance *s, const char *format, ...)
+
+/* log "<name>: <text>" with `status` (CM_STATUS_*, 2 for FMI's Discard) under "comanip.<fault>"; returns status */
+int cm_answer(cm_instance *s, int status, cm_fault fault, const char *format, ...)
 #if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
+    __attribute__((format(printf, 4, 5)))
 #endif
     ;
 
