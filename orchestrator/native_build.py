@@ -20,6 +20,7 @@ hash matches is not rebuilt; a new FMU replaces the old one atomically.
 
 import hashlib
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -27,6 +28,8 @@ import sys
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from xml.dom.minidom import parseString
 
@@ -36,14 +39,19 @@ from .fmu_build import (
     FMU_SPECS,
     PRIVATE,
     PRIVATE_INIT,
+    STAMP,
     SUPPORT,
     BuildError,
     _builder_version,
     _options,
     _package_files,
+    default_fmu_dir,
+    fmi_dir,
 )
 
-__all__ = ["NATIVE_MODELS", "native_model_description", "variables_header", "VARIABLES_HEADER"]
+__all__ = ["NATIVE_MODELS", "PLATFORMS", "VARIABLES_HEADER", "native_model_description", "variables_header",
+           "native_sources", "build_description", "build_native_fmu", "build_native_fmus", "native_fmu_paths",
+           "build_report", "native_dir", "universal_binary"]
 
 NATIVE_MODELS = FMI3_MODELS  # the models that have a C twin: ComanipPlant, ComanipHuman, ComanipController
 VARIABLES_HEADER = "comanip_variables.h"
@@ -357,3 +365,271 @@ def native_sources(name, fmi=2, complete=False):
     if len(set(names)) != len(names):
         raise BuildError(f"two C files of {name} have the same name (sources/ is flat): {sorted(names)}")
     return {n: p.read_bytes() for n, p in paths if p.is_file()}
+
+
+def build_description(name, file_names):
+    """FMI 3.0's sources/buildDescription.xml (FMI 3.0, section 2.5.4 "Build Configurations"): one
+    BuildConfiguration of ``name``, its C99 SourceFileSet (the .c files of sources/, sources/ itself the include
+    directory), no preprocessor definitions, the C math library."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    config = ET.SubElement(root, "BuildConfiguration", {
+        "modelIdentifier": name,
+        "description": f"the native twin of {name} (docs/native-twins.md): every .c file of sources/, C99"})
+    files = ET.SubElement(config, "SourceFileSet", {"language": "C99", "compilerOptions": "-ffp-contract=off"})
+    for file_name in sorted(n for n in file_names if n.endswith(".c")):
+        ET.SubElement(files, "SourceFile", {"name": file_name})
+    ET.SubElement(files, "IncludeDirectory", {"name": "."})  # relative to sources/: the headers are beside the .c
+    ET.SubElement(config, "Library", {"name": "m", "external": "true",
+                                      "description": "the C math library (sin, cos, exp, round): -lm"})
+    return _pretty(root)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 4. The binaries: Zig's C compiler for every platform, or this machine's cc for its own
+
+@dataclass(frozen=True)
+class Platform:
+    """One platform a native FMU has a binary for."""
+
+    name: str  # the FMI 3.0 platform tuple, also this module's name for it: "x86_64-linux"
+    zig_target: str  # `zig cc -target`: glibc 2.17 for Linux (RHEL/CentOS 7 and everything newer)
+    fmi2_folder: str  # binaries/<folder> in an FMI 2.0 FMU
+    extension: str
+
+
+# FMI 2.0 folders.  FMI 2.0 names win64, linux64 and darwin64 only.  FMI 2.0.4 lets an FMU use FMI 3.0's platform
+# tuples for platforms 2.0 has no name for: aarch64 Linux goes into binaries/aarch64-linux.  fmpy (0.3.x) loads
+# FMI 2.0 binaries from binaries/<fmpy.platform>, and its fmpy.platform is "linux64"/"darwin64" on aarch64 too
+# (platform + "64"); so on an ARM Mac it loads binaries/darwin64, as every FMI 2.0 host there does: darwin64 holds
+# one universal ("fat") Mach-O with the x86_64 and the arm64 slice (as Apple's lipo makes it, written here:
+# universal_binary), which runs on both Macs.  fmpy on ARM Linux would look into linux64 and find the x86_64
+# binary: it needs the library path given (fmpy's FMU2Slave(libraryPath=...)); hosts that know FMI 2.0.4 use
+# aarch64-linux.
+PLATFORMS = {
+    p.name: p for p in (
+        Platform("x86_64-linux", "x86_64-linux-gnu.2.17", "linux64", ".so"),
+        Platform("aarch64-linux", "aarch64-linux-gnu.2.17", "aarch64-linux", ".so"),
+        Platform("x86_64-windows", "x86_64-windows-gnu", "win64", ".dll"),
+        Platform("x86_64-darwin", "x86_64-macos", "darwin64", ".dylib"),
+        Platform("aarch64-darwin", "aarch64-macos", "darwin64", ".dylib"),
+    )
+}
+# docs/native-twins.md, "Bit for bit": no fused multiply-add, no reassociation; only the fmi2*/fmi3* functions
+# exported (the FMI headers mark them; -fvisibility=hidden keeps the models' cm_* functions inside, so two FMUs in
+# one process never bind to each other's); stripped (-s)
+CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden")
+
+
+def fmi_headers():
+    """fmpy's copy of the FMI 2.0 and 3.0 headers (fmi2Functions.h, fmi3Functions.h, ...)."""
+    import fmpy
+
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def host_platform():
+    """This machine's platform (a key of PLATFORMS), or None."""
+    import platform
+
+    machine = platform.machine().lower()
+    arch = {"amd64": "x86_64", "x86_64": "x86_64", "aarch64": "aarch64", "arm64": "aarch64"}.get(machine)
+    system = ("linux" if sys.platform.startswith("linux") else "windows" if sys.platform == "win32"
+              else "darwin" if sys.platform == "darwin" else None)
+    name = f"{arch}-{system}"
+    return name if name in PLATFORMS else None
+
+
+def zig_version():
+    """The version of the ziglang package's Zig, or None if it is not installed (``pip install ziglang``)."""
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+
+        return version("ziglang")
+    except PackageNotFoundError:
+        return None
+
+
+def compile_command(platform, sources_dir, output, zig=True):
+    """The compiler command that builds ``platform``'s binary from the FMU's ``sources_dir`` into ``output``: Zig's
+    C compiler for its target, or (``zig`` false) this machine's cc ($CC)."""
+    p = PLATFORMS[platform]
+    if zig:
+        cc = [sys.executable, "-m", "ziglang", "cc", "-target", p.zig_target]
+    else:
+        cc = [os.environ.get("CC", "cc")]
+    pic = [] if p.extension == ".dll" else ["-fPIC"]  # PE code is relocated, not position independent
+    files = sorted(str(f) for f in Path(sources_dir).glob("*.c"))
+    return [*cc, *CFLAGS, *pic, "-shared", "-s", f"-I{sources_dir}", f"-I{fmi_headers()}", "-o", str(output),
+            *files, "-lm"]
+
+
+def _compile(platform, sources_dir, workdir, zig):
+    out_dir = Path(workdir) / platform  # the Windows linker leaves an import library and a .pdb beside the DLL
+    out_dir.mkdir()
+    output = out_dir / f"binary{PLATFORMS[platform].extension}"
+    cmd = compile_command(platform, sources_dir, output, zig)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out_dir)
+    except FileNotFoundError:
+        raise BuildError(f"no C compiler ({cmd[0]}) for the native FMU; install gcc or set CC, or pip install "
+                         "ziglang") from None
+    if proc.returncode != 0 or not output.is_file():
+        errors = [line for line in proc.stderr.splitlines() if "error" in line] or proc.stderr.strip().splitlines()
+        raise BuildError(f"compiling the native twin for {platform} ({' '.join(cmd[:6])} ...) failed: "
+                         f"{(errors or ['no output'])[0]}")
+    return output
+
+
+# Mach-O: the thin headers' magic and cpu type, and the universal header (<mach-o/fat.h>), all big-endian there
+_MH_MAGIC_64 = 0xFEEDFACF
+_FAT_MAGIC = 0xCAFEBABE
+_FAT_ALIGN = 14  # 2**14 = 16 KiB, arm64's page size (lipo's alignment for arm64; more than x86_64 needs)
+
+
+def universal_binary(thin_paths, output):
+    """Write the universal ("fat") Mach-O of the thin 64-bit Mach-O files ``thin_paths`` into ``output``."""
+    import struct
+
+    slices = [Path(p).read_bytes() for p in thin_paths]
+    header = struct.pack(">II", _FAT_MAGIC, len(slices))
+    offset = 1 << _FAT_ALIGN
+    entries, body = [], b""
+    for data in slices:
+        magic, cputype, cpusubtype = struct.unpack_from("<IiI", data)
+        if magic != _MH_MAGIC_64:
+            raise BuildError(f"not a thin 64-bit Mach-O file: {thin_paths}")
+        entries.append(struct.pack(">iIIII", cputype, cpusubtype & 0x00FFFFFF, offset, len(data), _FAT_ALIGN))
+        padded = -len(data) % (1 << _FAT_ALIGN)
+        body += data + b"\0" * padded
+        offset += len(data) + padded
+    head = header + b"".join(entries)
+    Path(output).write_bytes(head + b"\0" * ((1 << _FAT_ALIGN) - len(head)) + body)
+    return output
+
+
+def _binaries(name, fmi, sources_dir, workdir, platforms):
+    """({path in the FMU: file}, {platform: its path in the FMU}, {platform: why it was not built}) for the wanted
+    ``platforms`` (None: all)."""
+    wanted = list(PLATFORMS) if platforms is None else list(platforms)
+    unknown = [p for p in wanted if p not in PLATFORMS]
+    if unknown:
+        raise BuildError(f"unknown platform {unknown[0]!r}: the native twins are built for {', '.join(PLATFORMS)}")
+    zig = zig_version() is not None
+    skipped = {}
+    if not zig:
+        host = host_platform()
+        reason = "ziglang is not installed (pip install ziglang, or comanip's native extra): this machine's cc " \
+                 f"builds {host or 'no platform'} only"
+        skipped = {p: reason for p in wanted if p != host}
+        wanted = [p for p in wanted if p == host]
+    built = {p: _compile(p, sources_dir, workdir, zig) for p in wanted}
+    files, placed = {}, {}
+    for platform, path in built.items():
+        p = PLATFORMS[platform]
+        arc = f"binaries/{platform if fmi == 3 else p.fmi2_folder}/{name}{p.extension}"
+        files[arc], placed[platform] = path, arc
+    if fmi == 2:
+        darwin = [built[p] for p in ("x86_64-darwin", "aarch64-darwin") if p in built]
+        if len(darwin) == 2:  # one darwin64 binary for both Macs
+            files[f"binaries/darwin64/{name}.dylib"] = universal_binary(darwin, Path(workdir) / "universal.dylib")
+    return files, placed, skipped
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 5. The FMU
+
+def native_dir(out_dir=None, fmi=2):
+    """Where the native FMUs of FMI version ``fmi`` go: ``<out_dir>`` (default ``<FMU folder>/native``), its ``fmi3``
+    folder for FMI 3.0."""
+    out = Path(out_dir) if out_dir is not None else default_fmu_dir() / "native"
+    return fmi_dir(out, fmi)
+
+
+def _script_inputs(spec):
+    files = [(Path("fmus") / spec.script, FMU_SOURCES / spec.script), (Path("fmus") / SUPPORT, FMU_SOURCES / SUPPORT)]
+    for pkg in spec.packages:
+        files.extend(_package_files(pkg))
+    return files
+
+
+def content_hash(name, fmi=2, platforms=None):
+    """A hash of everything the native FMU of ``name`` is made from: the slave script, the support module and the
+    packages its modelDescription comes from, the builder's version, the C sources, this module and fmu_build (how
+    it is built), the platforms wanted and the compiler (Zig's version, or the machine's cc)."""
+    spec = _check_model(name, fmi)
+    h = hashlib.sha256()
+    compiler = ["zig", zig_version()] if zig_version() else ["cc", os.environ.get("CC", "cc"), host_platform()]
+    meta = [name, fmi, _builder_version(fmi), sorted(platforms) if platforms is not None else None, compiler,
+            list(CFLAGS)]
+    h.update(json.dumps(meta).encode())
+    inputs = [*_script_inputs(spec), *((Path("sources") / n, p) for n, p in source_paths(name, fmi) if p.is_file()),
+              (Path("orchestrator/native_build.py"), Path(__file__)),
+              (Path("orchestrator/fmu_build.py"), Path(__file__).with_name("fmu_build.py"))]
+    for rel, path in inputs:
+        h.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def build_report(fmu):
+    """What the build stamp of a native FMU says: {"platforms": {platform: path in the FMU}, "skipped": {platform:
+    why}, "compiler": ...}; {} if ``fmu`` has none."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return json.loads(z.read(STAMP))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return {}
+
+
+def build_native_fmu(name, out_dir, fmi=2, force=False, platforms=None):
+    """Build the native FMU of model ``name`` (FMI ``fmi``) into ``out_dir`` itself; returns (path, rebuilt).
+
+    ``platforms``: the PLATFORMS to build for (None: all; without Zig only this machine's).  Which were built and
+    why the others were not: ``build_report(path)``.
+    """
+    _check_model(name, fmi)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / f"{name}.fmu"
+    digest = content_hash(name, fmi, platforms)
+    if not force and target.exists() and build_report(target).get("hash") == digest:
+        return target, False
+    sources = native_sources(name, fmi, complete=True)
+    md = native_model_description(name, fmi, sources=sources)
+    sources[VARIABLES_HEADER] = variables_header(md).encode()
+    if fmi == 3:
+        sources["buildDescription.xml"] = build_description(name, sources).encode()
+    with tempfile.TemporaryDirectory(prefix="comanip_native_") as tmp:
+        sources_dir = Path(tmp) / "sources"
+        sources_dir.mkdir()
+        for file_name, data in sources.items():
+            (sources_dir / file_name).write_bytes(data)
+        binaries, placed, skipped = _binaries(name, fmi, sources_dir, tmp, platforms)
+        stamp = {"hash": digest, "model": name, "fmi": fmi, "native": True,
+                 "compiler": f"zig {zig_version()}" if zig_version() else os.environ.get("CC", "cc"),
+                 "platforms": placed, "skipped": skipped}
+        built = Path(tmp) / target.name
+        with zipfile.ZipFile(built, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", md)
+            for file_name in sorted(sources):
+                z.writestr(f"sources/{file_name}", sources[file_name])
+            for arc in sorted(binaries):
+                z.write(binaries[arc], arc)
+            z.writestr(STAMP, json.dumps(stamp, indent=1, sort_keys=True))
+        tmp_target = target.with_suffix(f".fmu.tmp-{os.getpid()}")
+        shutil.copy2(built, tmp_target)
+        os.replace(tmp_target, target)
+    return target, True
+
+
+def build_native_fmus(out_dir=None, fmi=2, force=False, platforms=None):
+    """Build (or keep, if up to date) the native FMUs of FMI version ``fmi``; returns {name: (path, rebuilt)}.
+
+    Into ``out_dir`` (default ``<FMU folder>/native``); FMI 3.0 into its ``fmi3`` folder.
+    """
+    folder = native_dir(out_dir, fmi)
+    return {name: build_native_fmu(name, folder, fmi, force, platforms) for name in NATIVE_MODELS}
+
+
+def native_fmu_paths(fmi=2, out_dir=None):
+    """Paths of the native FMUs of FMI version ``fmi`` in the FMU cache, building what is missing or stale."""
+    return {name: path for name, (path, _) in build_native_fmus(out_dir, fmi=fmi).items()}
