@@ -352,19 +352,28 @@ def find_fmu(base_dir, source, build=True):
     The path relative to ``base_dir`` (an SSD's folder) if it exists.  Else, for the
     repository's own system only (an SSD in ``ssp/``, or ``base_dir`` None: a System
     made in code), if ``source`` names one of comanip's own FMUs
-    (``resources/ComanipPlant.fmu``; ``resources/fmi3/ComanipPlant.fmu``: its FMI 3.0 build), the one
-    ``comanip build`` makes: built if missing
+    (``resources/ComanipPlant.fmu``; ``resources/fmi3/ComanipPlant.fmu``: its FMI 3.0 build;
+    ``resources/native/ComanipPlant.fmu``, ``resources/native/fmi3/ComanipPlant.fmu``: its native twin,
+    ``native_build``), the one ``comanip build`` (``--native``) makes: built if missing
     or stale when ``build``, otherwise only if it is there already.  Any other SSD or
     archive must bring its FMUs: nothing is looked up, or built, in the FMU cache for it.
     """
     path = Path(base_dir or ".") / source
     if path.exists():
         return path
-    stem = Path(source).stem
-    fmi = 3 if Path(source).parent.name == "fmi3" else 2  # resources/fmi3/ComanipPlant.fmu: the FMI 3.0 build
-    known = FMI3_MODELS if fmi == 3 else FMU_SPECS
+    stem, folder = Path(source).stem, Path(source).parent
+    fmi = 3 if folder.name == "fmi3" else 2  # resources/fmi3/ComanipPlant.fmu: the FMI 3.0 build
+    native = (folder.parent if fmi == 3 else folder).name == "native"  # resources/native[/fmi3]/: the C twin
+    known = FMI3_MODELS if fmi == 3 or native else FMU_SPECS
     if Path(source).suffix != ".fmu" or stem not in known or not _repository_system(base_dir):
         return None
+    if native:
+        from .native_build import native_dir, native_fmu_paths
+
+        if build:
+            return native_fmu_paths(fmi)[stem]
+        built = native_dir(None, fmi) / f"{stem}.fmu"
+        return built if built.exists() else None
     if build:
         return fmu_paths(DEFAULT_FMU_DIR, fmi)[stem]
     built = fmi_dir(DEFAULT_FMU_DIR, fmi) / f"{stem}.fmu"
