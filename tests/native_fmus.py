@@ -15,10 +15,10 @@ NATIVE_MODELS = ("ComanipPlant", "ComanipHuman", "ComanipController")
 def built_native_fmus(out_dir, fmi=2):
     """{model identifier: path} of the native FMUs of FMI version ``fmi`` built into ``out_dir`` for this machine."""
     try:
-        from comanip.orchestrator.native_build import build_native_fmus
+        from comanip.orchestrator.native_build import build_native_fmus, host_platform
     except ImportError as exc:
         pytest.fail(f"comanip.orchestrator.native_build.build_native_fmus is missing ({exc})")
-    built = build_native_fmus(out_dir, fmi=fmi, platforms=("host",))
+    built = build_native_fmus(out_dir, fmi=fmi, platforms=(host_platform(),))
     return {name: (value[0] if isinstance(value, tuple) else value) for name, value in built.items()}
 
 
