@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.dom.minidom import parseString
 
-from . import FMU_SOURCES
+from . import FMU_SOURCES, fmu_build
 from .fmu_build import (
     FMI3_MODELS,
     FMU_SPECS,
@@ -45,7 +45,6 @@ from .fmu_build import (
     _builder_version,
     _options,
     _package_files,
-    default_fmu_dir,
     fmi_dir,
 )
 
@@ -507,19 +506,25 @@ def universal_binary(thin_paths, output):
     return output
 
 
-def _binaries(name, fmi, sources_dir, workdir, platforms):
-    """({path in the FMU: file}, {platform: its path in the FMU}, {platform: why it was not built}) for the wanted
-    ``platforms`` (None: all)."""
+def _wanted(platforms):
+    """The platforms to build for (None: all of PLATFORMS), in PLATFORMS' order; BuildError for an unknown one."""
     wanted = list(PLATFORMS) if platforms is None else list(platforms)
     unknown = [p for p in wanted if p not in PLATFORMS]
     if unknown:
         raise BuildError(f"unknown platform {unknown[0]!r}: the native twins are built for {', '.join(PLATFORMS)}")
-    zig = zig_version() is not None
+    return [p for p in PLATFORMS if p in wanted]
+
+
+def _binaries(name, fmi, sources_dir, workdir, platforms, zig):
+    """({path in the FMU: file}, {platform: its path in the FMU}, {platform: why it was not built}) for the wanted
+    ``platforms`` (None: all)."""
+    wanted = _wanted(platforms)
     skipped = {}
     if not zig:
         host = host_platform()
-        reason = "ziglang is not installed (pip install ziglang, or comanip's native extra): this machine's cc " \
-                 f"builds {host or 'no platform'} only"
+        why = "ziglang is not installed (pip install ziglang, or comanip's native extra)" if zig_version() is None \
+            else "built without Zig (zig=False)"
+        reason = f"{why}: this machine's cc builds {host or 'no platform'} only"
         skipped = {p: reason for p in wanted if p != host}
         wanted = [p for p in wanted if p == host]
     built = {p: _compile(p, sources_dir, workdir, zig) for p in wanted}
@@ -541,7 +546,7 @@ def _binaries(name, fmi, sources_dir, workdir, platforms):
 def native_dir(out_dir=None, fmi=2):
     """Where the native FMUs of FMI version ``fmi`` go: ``<out_dir>`` (default ``<FMU folder>/native``), its ``fmi3``
     folder for FMI 3.0."""
-    out = Path(out_dir) if out_dir is not None else default_fmu_dir() / "native"
+    out = Path(out_dir) if out_dir is not None else fmu_build.DEFAULT_FMU_DIR / "native"
     return fmi_dir(out, fmi)
 
 
@@ -552,15 +557,19 @@ def _script_inputs(spec):
     return files
 
 
-def content_hash(name, fmi=2, platforms=None):
+def _use_zig(zig):
+    """Whether to build with Zig: ``zig`` None means if it is installed."""
+    return zig_version() is not None if zig is None else bool(zig)
+
+
+def content_hash(name, fmi=2, platforms=None, zig=None):
     """A hash of everything the native FMU of ``name`` is made from: the slave script, the support module and the
     packages its modelDescription comes from, the builder's version, the C sources, this module and fmu_build (how
     it is built), the platforms wanted and the compiler (Zig's version, or the machine's cc)."""
     spec = _check_model(name, fmi)
     h = hashlib.sha256()
-    compiler = ["zig", zig_version()] if zig_version() else ["cc", os.environ.get("CC", "cc"), host_platform()]
-    meta = [name, fmi, _builder_version(fmi), sorted(platforms) if platforms is not None else None, compiler,
-            list(CFLAGS)]
+    compiler = ["zig", zig_version()] if _use_zig(zig) else ["cc", os.environ.get("CC", "cc"), host_platform()]
+    meta = [name, fmi, _builder_version(fmi), _wanted(platforms), compiler, list(CFLAGS)]
     h.update(json.dumps(meta).encode())
     inputs = [*_script_inputs(spec), *((Path("sources") / n, p) for n, p in source_paths(name, fmi) if p.is_file()),
               (Path("orchestrator/native_build.py"), Path(__file__)),
@@ -580,17 +589,20 @@ def build_report(fmu):
         return {}
 
 
-def build_native_fmu(name, out_dir, fmi=2, force=False, platforms=None):
+def build_native_fmu(name, out_dir, fmi=2, force=False, platforms=None, zig=None):
     """Build the native FMU of model ``name`` (FMI ``fmi``) into ``out_dir`` itself; returns (path, rebuilt).
 
-    ``platforms``: the PLATFORMS to build for (None: all; without Zig only this machine's).  Which were built and
-    why the others were not: ``build_report(path)``.
+    ``platforms``: the PLATFORMS to build for (None: all; without Zig only this machine's).  ``zig``: build with
+    Zig's C compiler (None: if ziglang is installed; False: this machine's cc).  Which platforms were built and why
+    the others were not: ``build_report(path)``.
     """
     _check_model(name, fmi)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{name}.fmu"
-    digest = content_hash(name, fmi, platforms)
+    zig = _use_zig(zig)
+    platforms = _wanted(platforms)
+    digest = content_hash(name, fmi, platforms, zig)
     if not force and target.exists() and build_report(target).get("hash") == digest:
         return target, False
     sources = native_sources(name, fmi, complete=True)
@@ -603,9 +615,9 @@ def build_native_fmu(name, out_dir, fmi=2, force=False, platforms=None):
         sources_dir.mkdir()
         for file_name, data in sources.items():
             (sources_dir / file_name).write_bytes(data)
-        binaries, placed, skipped = _binaries(name, fmi, sources_dir, tmp, platforms)
+        binaries, placed, skipped = _binaries(name, fmi, sources_dir, tmp, platforms, zig)
         stamp = {"hash": digest, "model": name, "fmi": fmi, "native": True,
-                 "compiler": f"zig {zig_version()}" if zig_version() else os.environ.get("CC", "cc"),
+                 "compiler": f"zig {zig_version()}" if zig else os.environ.get("CC", "cc"),
                  "platforms": placed, "skipped": skipped}
         built = Path(tmp) / target.name
         with zipfile.ZipFile(built, "w", zipfile.ZIP_DEFLATED) as z:

@@ -7,6 +7,7 @@ table the C code sees is checked against the modelDescription, not against itsel
 """
 
 import ctypes
+import re
 import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
@@ -15,7 +16,8 @@ import pytest
 from comanip.orchestrator import native_build
 from comanip.orchestrator.fmu_build import DEFAULT_FMU_DIR, FMU_SPECS, build_fmus
 
-from tests.optional import c_compiler
+from tests import binary_formats
+from tests.optional import c_compiler, unavailable
 
 MODELS = native_build.NATIVE_MODELS
 CASES = [(name, fmi) for fmi in (2, 3) for name in MODELS]
@@ -212,3 +214,235 @@ def test_starts_are_written_as_the_exact_doubles():
         literal = native_build.c_double(x)
         assert float.fromhex(literal) == x and str(float.fromhex(literal)) == repr(x)
     assert native_build.c_double(float("inf")) == "HUGE_VAL"
+
+
+# ------------------------------------------------------------------ the FMUs: sources, binaries, platforms
+
+def _zig():
+    if native_build.zig_version() is None:
+        unavailable("ziglang is not installed (pip install ziglang, or comanip's native extra): the native FMUs "
+                    "are cross-compiled with Zig's C compiler")
+
+
+def _sources_written(fmi):
+    """The C sources of FMI ``fmi``'s glue exist (branch twin-fmi writes fmi3_glue.c after fmi2_glue.c)."""
+    missing = [str(p) for name in MODELS for _, p in native_build.source_paths(name, fmi) if not p.is_file()]
+    if missing:
+        pytest.skip(f"the native twins' FMI {fmi}.0 sources are not written yet: {', '.join(sorted(set(missing)))}")
+
+
+@pytest.fixture(scope="module", params=(2, 3), ids=("fmi2", "fmi3"))
+def native_fmus(request):
+    """(fmi, {name: path}) of the native FMUs of every platform, in the FMU cache (built if missing or stale)."""
+    _zig()
+    _sources_written(request.param)
+    return request.param, native_build.native_fmu_paths(request.param)
+
+
+def _unzip(path, folder):
+    with zipfile.ZipFile(path) as z:
+        z.extractall(folder)
+    return folder
+
+
+def test_the_sources_compile_as_they_stand_with_plain_cc(native_fmus, tmp_path):
+    """A source-code FMU: cc -shared -fPIC sources/*.c -lm -I<FMI headers> (and once more with -std=c99, the
+    language the build description names) builds a library whose fmiNGetVersion answers the FMI version; the
+    FMI 2.0 SourceFiles and the FMI 3.0 buildDescription.xml name every .c file of sources/."""
+    from fmpy.model_description import read_model_description
+
+    fmi, paths = native_fmus
+    cc = c_compiler()
+    for name, path in paths.items():
+        folder = _unzip(path, tmp_path / name)
+        c_files = sorted(p.name for p in (folder / "sources").glob("*.c"))
+        md = read_model_description(str(path), validate=True)  # FMI 3.0: reads and validates buildDescription.xml
+        (config,) = md.buildConfigurations
+        assert config.modelIdentifier == name and sorted(config.sourceFileSets[0].sourceFiles) == c_files
+        if fmi == 3:
+            assert config.sourceFileSets[0].language == "C99"
+        for extra in ([], ["-std=c99"]):
+            library = folder / f"plain{len(extra)}.so"
+            proc = subprocess.run([cc, *extra, "-shared", "-fPIC", *map(str, (folder / "sources").glob("*.c")),
+                                   "-lm", f"-I{native_build.fmi_headers()}", "-o", str(library)],
+                                  capture_output=True, text=True)
+            assert proc.returncode == 0, proc.stderr
+            lib = ctypes.CDLL(str(library))
+            version = getattr(lib, f"fmi{fmi}GetVersion")
+            version.restype = ctypes.c_char_p
+            assert version() == f"{fmi}.0".encode()
+
+
+def _fmi_functions(fmi):
+    """(every fmiN function the FMI headers declare, those a co-simulation FMU must export: the common ones but the
+    other interfaces' Instantiate, and the co-simulation ones)."""
+    text = (native_build.fmi_headers() / f"fmi{fmi}Functions.h").read_text()
+    every, required, section = set(), set(), None
+    for line in text.splitlines():
+        if re.match(r"(Common Functions|Functions for .*)$", line):  # the header's section banners
+            section = line.strip()
+        match = re.match(rf"\s*FMI{fmi}_Export\s+fmi{fmi}\w+TYPE\s+(fmi{fmi}\w+);", line)
+        if match:
+            every.add(match.group(1))
+            other_instantiate = re.match(r"fmi3Instantiate(ModelExchange|ScheduledExecution)$", match.group(1))
+            if (section == "Common Functions" and not other_instantiate) or section.endswith("for Co-Simulation"):
+                required.add(match.group(1))
+    assert required and every > required
+    return every, required
+
+
+def _exports(platform, data, path):
+    """{slice: the exported names without Mach-O's underscore} of one binary."""
+    if platform.endswith("linux"):
+        return {platform: binary_formats.elf_dynamic(path)["exported"]}
+    if platform.endswith("windows"):
+        return {platform: binary_formats.pe_exports(data)}
+    return {cpu: {s[1:] for s in binary_formats.macho_exports(thin) if s.startswith("_")}
+            for cpu, thin in binary_formats.macho_slices(data)}
+
+
+def test_every_platform_has_its_binary_in_its_folder_with_the_fmi_functions_exported(native_fmus, tmp_path):
+    """ELF x86_64/aarch64, PE32+ x86-64 DLL, Mach-O x86_64/arm64 dylibs (FMI 2.0: one universal darwin64), in the
+    FMI version's platform folders; each exports the FMI functions a co-simulation FMU must have (ELF: readelf's
+    dynamic symbols; PE: the export directory; Mach-O: the export trie) and nothing of the models (cm_*)."""
+    fmi, paths = native_fmus
+    every, required = _fmi_functions(fmi)
+    for name, path in paths.items():
+        folder = _unzip(path, tmp_path / name)
+        report = native_build.build_report(path)
+        assert sorted(report["platforms"]) == sorted(native_build.PLATFORMS) and report["skipped"] == {}
+        binaries = sorted(str(p.relative_to(folder)) for p in (folder / "binaries").rglob("*") if p.is_file())
+        assert binaries == sorted(set(report["platforms"].values()))
+        exported = {}
+        for platform, arc in report["platforms"].items():
+            p = native_build.PLATFORMS[platform]
+            assert arc == f"binaries/{platform if fmi == 3 else p.fmi2_folder}/{name}{p.extension}"
+            data = (folder / arc).read_bytes()
+            arch = platform.split("-")[0]
+            if platform.endswith("linux"):
+                assert binary_formats.elf_header(data) == (True, True, arch, 3)  # ET_DYN
+            elif platform.endswith("windows"):
+                assert binary_formats.pe_header(data) == (True, True, True)  # PE32+, x86-64, a DLL
+            else:
+                slices = dict(binary_formats.macho_slices(data))
+                cpu = {"x86_64": "x86_64", "aarch64": "arm64"}[arch]
+                assert sorted(slices) == (["arm64", "x86_64"] if fmi == 2 else [cpu])  # FMI 2.0: universal
+                assert binary_formats.macho_header(slices[cpu]) == (cpu, 6)  # MH_DYLIB
+            exported.update(_exports(platform, data, folder / arc))
+        for where, names in exported.items():
+            fmi_names = {n for n in names if n.startswith(f"fmi{fmi}")}
+            assert required <= fmi_names <= every, (name, where, sorted(required - fmi_names))
+            assert not [n for n in names if n.startswith("cm_")], (name, where)
+        assert len({frozenset(n for n in names if n.startswith("fmi")) for names in exported.values()}) == 1
+
+
+def test_linux_binaries_need_glibc_2_17_and_only_libc_and_libm(native_fmus, tmp_path):
+    fmi, paths = native_fmus
+    for name, path in paths.items():
+        folder = _unzip(path, tmp_path / name)
+        for platform in ("x86_64-linux", "aarch64-linux"):
+            dynamic = binary_formats.elf_dynamic(folder / native_build.build_report(path)["platforms"][platform])
+            assert sorted(dynamic["needed"]) == ["libc.so.6", "libm.so.6"], (name, platform)
+            assert dynamic["versions"] and max(map(binary_formats.glibc_version, dynamic["versions"])) <= (2, 17)
+
+
+def test_the_windows_dll_imports_only_windows_own_dlls(native_fmus, tmp_path):
+    """KERNEL32 and the Universal C Runtime (api-ms-win-crt-*, part of Windows 10 and later): nothing to ship."""
+    fmi, paths = native_fmus
+    for name, path in paths.items():
+        with zipfile.ZipFile(path) as z:
+            data = z.read(native_build.build_report(path)["platforms"]["x86_64-windows"])
+        imports = binary_formats.pe_imports(data)
+        assert imports and all(d.lower() == "kernel32.dll" or d.lower().startswith("api-ms-win-crt-")
+                               for d in imports), (name, imports)
+
+
+def test_this_machines_binary_loads_and_answers(native_fmus, tmp_path):
+    """The x86_64 Linux binary as built (Zig, glibc 2.17) loads here; fmiNGetVersion and, for FMI 2.0,
+    fmi2GetTypesPlatform answer."""
+    if native_build.host_platform() != "x86_64-linux":
+        pytest.skip("the binary of this machine's platform is loaded on x86_64 Linux only")
+    fmi, paths = native_fmus
+    for name, path in paths.items():
+        folder = _unzip(path, tmp_path / name)
+        lib = ctypes.CDLL(str(folder / native_build.build_report(path)["platforms"]["x86_64-linux"]))
+        version = getattr(lib, f"fmi{fmi}GetVersion")
+        version.restype = ctypes.c_char_p
+        assert version() == f"{fmi}.0".encode()
+        if fmi == 2:
+            lib.fmi2GetTypesPlatform.restype = ctypes.c_char_p
+            assert lib.fmi2GetTypesPlatform() == b"default"
+
+
+def test_the_model_description_in_the_fmu_is_native_model_description(native_fmus):
+    """The FMU's modelDescription.xml is native_model_description's text of its sources, its token the one
+    comanip_variables.h compiles in."""
+    fmi, paths = native_fmus
+    for name, path in paths.items():
+        with zipfile.ZipFile(path) as z:
+            text = z.read("modelDescription.xml").decode()
+            header = z.read(f"sources/{native_build.VARIABLES_HEADER}").decode()
+            sources = {n[len("sources/"):]: z.read(n) for n in z.namelist() if n.startswith("sources/")}
+        sources.pop("buildDescription.xml", None)
+        assert text == native_build.native_model_description(name, fmi, sources=sources)
+        assert header == native_build.variables_header(text)
+
+
+def test_an_up_to_date_fmu_is_kept_and_force_rebuilds_it(tmp_path):
+    """The content hash: a second build keeps the FMU (same file), force rebuilds it, with nothing left beside it."""
+    _zig()
+    _sources_written(2)
+    path, rebuilt = native_build.build_native_fmu("ComanipHuman", tmp_path, platforms=["x86_64-linux"])
+    assert rebuilt and path == tmp_path / "ComanipHuman.fmu"
+    stamp = path.stat().st_mtime_ns
+    assert native_build.build_native_fmu("ComanipHuman", tmp_path, platforms=["x86_64-linux"]) == (path, False)
+    assert path.stat().st_mtime_ns == stamp
+    assert native_build.build_native_fmu("ComanipHuman", tmp_path, force=True, platforms=["x86_64-linux"]) == \
+        (path, True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ComanipHuman.fmu"]
+    report = native_build.build_report(path)
+    assert report["platforms"] == {"x86_64-linux": "binaries/linux64/ComanipHuman.so"} and report["skipped"] == {}
+    # other platforms wanted: another hash, another FMU
+    assert native_build.build_native_fmu("ComanipHuman", tmp_path, platforms=["aarch64-linux"])[1]
+    with pytest.raises(native_build.BuildError, match="unknown platform 'sparc-solaris'"):
+        native_build.build_native_fmu("ComanipHuman", tmp_path, platforms=["sparc-solaris"])
+
+
+def test_without_zig_this_machines_cc_builds_its_own_platform_and_says_why_not_the_others(tmp_path):
+    c_compiler()
+    _sources_written(2)
+    host = native_build.host_platform()
+    path, _ = native_build.build_native_fmu("ComanipPlant", tmp_path, zig=False)
+    report = native_build.build_report(path)
+    assert list(report["platforms"]) == [host] and report["compiler"] != f"zig {native_build.zig_version()}"
+    assert sorted(report["skipped"]) == sorted(set(native_build.PLATFORMS) - {host})
+    assert all("zig" in why.lower() and host in why for why in report["skipped"].values())
+    with zipfile.ZipFile(path) as z:
+        assert [n for n in z.namelist() if n.startswith("binaries/")] == [report["platforms"][host]]
+
+
+def test_find_fmu_resolves_the_native_twins_for_the_repositorys_system():
+    from comanip.orchestrator.fmu_build import find_fmu
+
+    for fmi, source in ((2, "resources/native/ComanipPlant.fmu"), (3, "resources/native/fmi3/ComanipPlant.fmu")):
+        expected = native_build.native_dir(None, fmi) / "ComanipPlant.fmu"
+        found = find_fmu(None, source, build=False)
+        assert found == (expected if expected.exists() else None)
+    assert find_fmu(None, "resources/native/ComanipBridge.fmu", build=False) is None  # no native bridge
+    assert find_fmu("/somewhere/else", "resources/native/ComanipPlant.fmu", build=False) is None
+    assert find_fmu(None, "resources/ComanipPlant.fmu", build=False) in (None, DEFAULT_FMU_DIR / "ComanipPlant.fmu")
+
+
+def test_comanip_build_native_prints_each_fmu_and_each_platform(native_fmus):
+    import os
+    import sys
+
+    fmi, paths = native_fmus
+    proc = subprocess.run([sys.executable, "-m", "comanip", "build", "--native", "--fmi", str(fmi)],
+                          capture_output=True, text=True, env=dict(os.environ), timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    for path in paths.values():
+        at = lines.index(f"current  {path}")
+        platforms = [line.split()[0] for line in lines[at + 1:at + 1 + len(native_build.PLATFORMS)]]
+        assert platforms == list(native_build.PLATFORMS)
