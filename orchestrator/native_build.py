@@ -503,6 +503,7 @@ def universal_binary(thin_paths, output):
         offset += len(data) + padded
     head = header + b"".join(entries)
     Path(output).write_bytes(head + b"\0" * ((1 << _FAT_ALIGN) - len(head)) + body)
+    Path(output).chmod(0o755)  # as the linker leaves a library
     return output
 
 
