@@ -396,8 +396,10 @@ class Platform:
     extension: str
 
 
-# FMI 2.0 folders.  FMI 2.0 names win64, linux64 and darwin64 only.  FMI 2.0.4 lets an FMU use FMI 3.0's platform
-# tuples for platforms 2.0 has no name for: aarch64 Linux goes into binaries/aarch64-linux.  fmpy (0.3.x) loads
+# FMI 2.0 folders.  FMI 2.0 names win64, linux64 and darwin64 only (by system and bitness: linux64 is x86-64 by
+# use).  For a platform 2.0 has no name for, FMI 2.0 exporters and importers use FMI 3.0's platform tuple (FMI 2.0.4
+# allows it, as we read it; the FMI 3.0 Reference FMUs' tooling and other importers look there): aarch64 Linux goes
+# into binaries/aarch64-linux.  fmpy (0.3.x) loads
 # FMI 2.0 binaries from binaries/<fmpy.platform>, and its fmpy.platform is "linux64"/"darwin64" on aarch64 too
 # (platform + "64"); so on an ARM Mac it loads binaries/darwin64, as every FMI 2.0 host there does: darwin64 holds
 # one universal ("fat") Mach-O with the x86_64 and the arm64 slice (as Apple's lipo makes it, written here:
