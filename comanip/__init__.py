@@ -22,9 +22,10 @@ use): the FMUs carry ``comanip.plant`` and ``comanip.controller`` and must not p
 (``importlib.metadata`` alone took ~20 ms, a window where a signal gave Python's own traceback).
 """
 
-__all__ = ["__version__", "simulate", "Outcome", "UserError", "SimulationError"]
+__all__ = ["__version__", "simulate", "Outcome", "Error", "UserError", "SimulationError"]
 
 _LAZY = {"simulate": "comanip.orchestrator.scenario", "Outcome": "comanip.orchestrator.scenario",
+         "Error": "comanip.plant.errors",
          "UserError": "comanip.orchestrator.errors", "SimulationError": "comanip.orchestrator.errors"}
 
 

@@ -63,6 +63,39 @@ def _unraisable_hook(previous):
     return hook
 
 
+def exit_status(exc):
+    """The exit status a command ends with for the exception ``exc`` (README, "Exit statuses"), in one place:
+
+    * 128 + the signal's number for Ctrl-C or SIGTERM (130, 143: a ``KeyboardInterrupt``, ``Interrupted``);
+    * 2 for the user's error: a ``UserError`` (a refused option, file or output target: ``files.WriteRefused``,
+      a folder in use: ``files.Busy``), a refused parameter (``ParameterError``), any other ``comanip.Error``
+      that is a ``ValueError`` (a malformed system, parameter set, table), and every OS error (ENOSPC, EROFS,
+      ENAMETOOLONG, ELOOP, EISDIR, ...) or a path too deep for Python (RecursionError);
+    * 1 for any other ``comanip.Error`` (a co-simulation that failed, a sweep that cannot go on, a build);
+    * None for anything else: a bug in comanip, whose traceback must show.
+    """
+    if isinstance(exc, KeyboardInterrupt):
+        return 128 + getattr(exc, "signum", signal.SIGINT)
+    from comanip.orchestrator.errors import UserError
+    from comanip.plant.errors import Error
+
+    if isinstance(exc, (UserError, OSError, RecursionError)) or (isinstance(exc, Error) and isinstance(exc, ValueError)):
+        return 2
+    if isinstance(exc, Error):
+        return 1
+    return None
+
+
+def error_text(exc):
+    """The one line (without the 'comanip CMD: error: ' prefix) of an exception ``exit_status`` maps."""
+    if isinstance(exc, RecursionError):
+        return "a path nested too deeply (more folders or links than comanip follows)"
+    if isinstance(exc, OSError) and not str(exc).startswith(str(exc.filename or "\0")):
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        return f"{where}{exc.strerror or exc}"
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def main():
     """Run ``comanip`` with ``sys.argv``; returns its exit status."""
     received = []

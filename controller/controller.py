@@ -47,6 +47,7 @@ from ..plant.validation import (
     require_positive,
 )
 from .estimator import IntegratorChainEstimator, psi
+from ..plant.errors import Error
 
 __all__ = [
     "ControllerParams",
@@ -64,7 +65,7 @@ MAX_DELAY_STEPS = 4  # the largest host delay the controller can be told (the de
 ESTIMATE_BOUND_FACTOR = 10.0  # |F_hat| beyond this many times F_H_max is a fault
 
 
-class ControllerFault(ArithmeticError):
+class ControllerFault(Error, ArithmeticError):
     """A step that cannot produce a valid output: a result out of its bounds (``fault`` diverged), a NaN input."""
 
     def __init__(self, message, fault=FAULT_DIVERGED):

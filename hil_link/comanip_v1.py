@@ -26,6 +26,7 @@ import select
 import socket
 import struct
 import time
+from ..plant.errors import Error
 
 __all__ = [
     "MAGIC", "VERSION", "MAX_DATAGRAM", "RECV_BUFFER", "DEFAULT_PORT", "DEFAULT_TIMEOUT_S", "MAX_TIMEOUT_S",
@@ -112,7 +113,7 @@ DROP_REASONS = (
 _U32 = 0xFFFFFFFF
 
 
-class Malformed(ValueError):
+class Malformed(Error, ValueError):
     """A datagram that a receiver drops; ``reason`` is one of DROP_REASONS."""
 
     def __init__(self, reason, detail=""):
@@ -120,7 +121,7 @@ class Malformed(ValueError):
         self.reason = reason
 
 
-class LinkError(RuntimeError):
+class LinkError(Error, RuntimeError):
     """The link could not complete a request (timeout, or the target refused it); ``parameter``: the name of the
     bridge's parameter whose value it refused, if that was the reason."""
 

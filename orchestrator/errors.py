@@ -7,6 +7,8 @@
   them, never from the message's words: ``kind`` (one of ``KINDS``), ``component``, ``call``
   (the FMI function, e.g. ``fmi2DoStep``), ``status`` (the FMI status it returned), ``time``
   [s], ``parameter`` (a refused parameter's name), ``result`` (what was simulated, if anything).
+* ``Error`` (``comanip.Error``): the base of all of them and of every other exception comanip raises on
+  purpose (the models', the wire protocols', the system readers'; ``plant/errors.py``).
 * ``Interrupted``: Ctrl-C (SIGINT) or SIGTERM; exit status 128 + the signal's number (130, 143).
 
 The kinds come from the FMUs themselves: comanip's FMUs log each error under an FMI log
@@ -14,7 +16,7 @@ category ``comanip.<fault>`` (``comanip.plant.validation.FAULTS``), which the ma
 where the message enters (``cosim.fmu_messages``).  An FMU from elsewhere gives ``failed``.
 """
 
-__all__ = ["ComanipError", "UserError", "SimulationError", "Interrupted", "KINDS", "DIVERGED", "PARAMETER",
+__all__ = ["Error", "ComanipError", "UserError", "SimulationError", "Interrupted", "KINDS", "DIVERGED", "PARAMETER",
            "STEP", "CALL", "INPUT", "SETUP", "INTERRUPTED", "FAILED"]
 
 from comanip.plant.faults import FAULT_CALL as CALL  # an FMU refused a call in its state, or an unknown variable
@@ -30,8 +32,11 @@ INTERRUPTED = "interrupted"  # Ctrl-C or SIGTERM between steps
 KINDS = (DIVERGED, PARAMETER, STEP, CALL, INPUT, SETUP, INTERRUPTED, FAILED)
 
 
-class ComanipError(Exception):
-    """Base of comanip's own errors."""
+# the base of every exception comanip raises on purpose (comanip.Error): it lives in plant/ because the FMUs,
+# which carry plant/ but not the orchestrator, raise it too (plant/errors.py)
+from comanip.plant.errors import Error  # noqa: E402
+
+ComanipError = Error  # the older name
 
 
 class UserError(ComanipError):

@@ -41,6 +41,7 @@ from importlib import resources
 from pathlib import Path
 
 from . import FMU_SOURCES, SSP_DIR
+from comanip.plant.errors import Error
 
 __all__ = ["FmuSpec", "FMU_SPECS", "FMI3_MODELS", "FMI_VERSIONS", "DEFAULT_FMU_DIR", "default_fmu_dir", "fmi_dir",
            "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "BuildError"]
@@ -58,7 +59,7 @@ DEFAULT_FMU_DIR = default_fmu_dir()
 STAMP = "resources/comanip_build.json"
 
 
-class BuildError(RuntimeError):
+class BuildError(Error, RuntimeError):
     pass
 
 
@@ -79,7 +80,8 @@ FMU_SPECS = {
     # the HIL bridge: the controller's face (its interface table), the controller on an external target
     # (hil_link: comanip v1 or DCP); the remote controller's state cannot be saved and restored
     "ComanipBridge": FmuSpec("ComanipBridge", "comanip_bridge.py",
-                             ("hil_link", "controller/interface.py", "plant/faults.py", "plant/time_grid.py"),
+                             ("hil_link", "controller/interface.py", "plant/faults.py", "plant/time_grid.py",
+                              "plant/errors.py"),
                              False, False),
 }
 

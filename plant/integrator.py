@@ -32,6 +32,7 @@ from .arm import PAPER_ARM, arm_constants
 from .faults import FAULT_DIVERGED
 from .mass_laws import PAPER_MASS
 from .validation import require_finite, require_integer
+from .errors import Error
 
 __all__ = ["ArmPlant", "PAPER_Q0", "PlantDiverged", "MAX_SUBSTEPS"]
 
@@ -41,7 +42,7 @@ MAX_SUBSTEPS = 1000  # Runge-Kutta steps per macro step: more only costs time (1
 PAPER_Q0 = (math.pi / 6.0, 2.0 * math.pi / 3.0)
 
 
-class PlantDiverged(ArithmeticError):
+class PlantDiverged(Error, ArithmeticError):
     """The state became NaN or infinite."""
 
     fault = FAULT_DIVERGED

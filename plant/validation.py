@@ -9,6 +9,7 @@ value given and the allowed range.  Standard library only (runs inside FMUs).
 import math
 
 from .faults import FAULT_DIVERGED, FAULT_PARAMETER
+from .errors import Error
 
 __all__ = [
     "ParameterError",
@@ -28,7 +29,7 @@ __all__ = [
 ]
 
 
-class ParameterError(ValueError):
+class ParameterError(Error, ValueError):
     """A parameter outside its allowed range; the message names it ('parameter NAME = VALUE ...')."""
 
     fault = FAULT_PARAMETER
@@ -51,7 +52,7 @@ class ParameterError(ValueError):
         return None
 
 
-class SingularJacobianError(ArithmeticError):
+class SingularJacobianError(Error, ArithmeticError):
     """J(q) is singular (Assumption 1 of the paper is violated)."""
 
     fault = FAULT_DIVERGED

@@ -32,23 +32,65 @@ def _previous_run(folder, files, listed):
     (folder / "metrics.json").write_text(json.dumps(doc))
 
 
-def test_begin_removes_only_the_previous_runs_files_it_can_prove(tmp_path):
+def _record(status):
+    return json.dumps({"provenance": {"run_id": "1" * 32, "status": status, "comanip": {}, "files": []}})
+
+
+def test_a_run_replaces_only_the_previous_runs_files_it_can_prove_and_only_when_it_commits(tmp_path):
     _previous_run(tmp_path, {"es.csv": "ours", "baseline.csv": "edited since", "fig6_estimation.png": "old",
                              "mine.csv": "the user's", "notes.txt": "the user's"},
                   ["es.csv", ("baseline.csv", "as written"), "old:fig6_estimation.png", ("../escape.txt", "outside"),
                    ("/etc/passwd", "")])
     (tmp_path.parent / "escape.txt").write_text("outside")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     out = OutputFolder(tmp_path)
     out.claim(["es.csv", "es.partial.csv"])
+    out.create()
     out.begin()
-    # es.csv: listed with its size and SHA-256, unchanged: removed, with the record; the rest stays
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["baseline.csv", "fig6_estimation.png", "mine.csv",
-                                                          "notes.txt"]
-    assert (tmp_path.parent / "escape.txt").exists()  # only plain names inside the folder
     out.write("es.csv", "new")
-    out.begin()  # once per run
+    out.write("metrics.json", _record("running"))
+    # nothing is in place before the record says the run is over: the previous run's results are as they were
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if not p.name.startswith(".")} == before
+    out.write("metrics.json", _record("complete"))
+    out.abandon()
+    # es.csv: listed with its size and SHA-256, unchanged: replaced; the rest stays
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["baseline.csv", "es.csv", "fig6_estimation.png",
+                                                          "metrics.json", "mine.csv", "notes.txt"]
+    assert (tmp_path.parent / "escape.txt").exists()  # only plain names inside the folder
     assert (tmp_path / "es.csv").read_text() == "new"
     assert out.file_records() == [file_record("es.csv", b"new")]
+    assert json.loads((tmp_path / "metrics.json").read_text())["provenance"]["status"] == "complete"
+
+
+def test_a_full_disk_keeps_the_previous_complete_results(tmp_path, monkeypatch):
+    _previous_run(tmp_path, {"es.csv": "ours", "baseline.csv": "ours too"}, ["es.csv", "baseline.csv"])
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    out = OutputFolder(tmp_path)
+    out.claim(["es.csv", "baseline.csv"])
+    out.create()
+    out.write("metrics.json", _record("running"))
+    out.write("es.csv", "new")
+
+    def full_disk(pieces):
+        yield b"time\n"
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(WriteFailed, match=r"baseline\.csv: cannot write: No space left on device"):
+        out.write("baseline.csv", full_disk(None))
+    out.abandon()
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # no temporary, nothing replaced
+
+
+def test_a_second_writer_of_a_folder_is_refused_naming_the_first(tmp_path):
+    first = OutputFolder(tmp_path)
+    first.create()
+    second = OutputFolder(tmp_path)
+    with pytest.raises(UserError, match=f"another comanip \\(PID {os.getpid()}\\) is writing there"):
+        second.create()
+    first.abandon()
+    second.create()  # free again: the lock file went with the first
+    second.abandon()
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("claimed, why", [
@@ -107,41 +149,37 @@ def test_a_name_that_appears_during_the_run_is_not_replaced(tmp_path):
     out.claim(["es.csv"])
     out.create()
     out.begin()
-    out.write("metrics.json", "{}")
+    out.write("metrics.json", _record("running"))
     (tmp_path / "es.csv").write_text("the user's, made meanwhile")
     with pytest.raises(WriteFailed, match="appeared during the run"):
         out.write("es.csv", "time\n0.0\n")
+    out.abandon()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["es.csv"]  # this run's metrics.json went, not theirs
     assert (tmp_path / "es.csv").read_text() == "the user's, made meanwhile"
 
 
-def test_a_failed_write_removes_this_runs_files_and_leaves_no_temporary(tmp_path, monkeypatch):
+def test_a_name_that_appears_before_the_commit_is_not_replaced(tmp_path):
     out = OutputFolder(tmp_path)
+    out.claim(["es.csv"])
     out.create()
     out.write("es.csv", "time\n0.0\n")
-    out.write("metrics.json", "{}\n")
-    real_open = open
-
-    def full_disk(path, mode="r", *args, **kwargs):
-        f = real_open(path, mode, *args, **kwargs)
-        if "w" in mode:
-            f.close()
-            raise OSError(errno.ENOSPC, "No space left on device")
-        return f
-
-    monkeypatch.setattr("builtins.open", full_disk)
-    with pytest.raises(WriteFailed, match=r"baseline\.csv: cannot write: No space left on device \(this run's "
-                                          r"files were removed\)"):
-        out.write("baseline.csv", "time\n0.0\n")
-    monkeypatch.undo()
-    assert list(tmp_path.iterdir()) == []  # no es.csv, no metrics.json, no baseline.csv.tmp-PID
+    (tmp_path / "es.csv").write_text("the user's, made meanwhile")
+    with pytest.raises(WriteFailed, match="appeared during the run"):
+        out.write("metrics.json", _record("complete"))
+    out.abandon()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["es.csv"]
+    assert (tmp_path / "es.csv").read_text() == "the user's, made meanwhile"
 
 
 def test_write_atomic_removes_its_temporary_on_failure(tmp_path):
-    (tmp_path / "target").mkdir()  # os.replace onto a folder fails
-    with pytest.raises(OSError):
-        write_atomic(tmp_path / "target", "text")
-    assert [p.name for p in tmp_path.iterdir()] == ["target"]
+    def failing(f):
+        f.write(b"half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(OSError, match="No space left") as caught:
+        write_atomic(tmp_path / "target", failing)
+    assert caught.value.filename == str(tmp_path / "target")  # named as the target, not the temporary
+    assert list(tmp_path.iterdir()) == []
     write_atomic(tmp_path / "b.png", b"\x89PNG")
     assert (tmp_path / "b.png").read_bytes() == b"\x89PNG"
 

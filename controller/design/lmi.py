@@ -36,6 +36,7 @@ from comanip.plant.validation import ParameterError, check_gains, check_mass_ran
 
 from .jsonable import jsonable
 from .settling import settling_time_5pct
+from comanip.plant.errors import Error
 
 __all__ = [
     "SolverFailed",
@@ -57,14 +58,14 @@ _ACCEPTED = ("optimal", "optimal_inaccurate")
 _INFEASIBLE = ("infeasible", "infeasible_inaccurate")
 
 
-class SolverFailed(RuntimeError):
+class SolverFailed(Error, RuntimeError):
     """The SDP solver itself failed (an exception, or a status other than optimal/infeasible)."""
 
     def __init__(self, detail):
         super().__init__(f"solver failed: {detail}")
 
 
-class DesignInfeasible(ValueError):
+class DesignInfeasible(Error, ValueError):
     """The requested design has no solution (the message says why)."""
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from .constants import DataType
 from .values import check_value
+from ...plant.errors import Error
 
 __all__ = [
     "DcpxError", "Variable", "PortSet", "Resolution", "ResolutionRange", "NonRealTime", "SlaveDescription",
@@ -35,7 +36,7 @@ _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4
 _UINTS = (DataType.uint8, DataType.uint16, DataType.uint32, DataType.uint64)
 
 
-class DcpxError(ValueError):
+class DcpxError(Error, ValueError):
     """A slave description that cannot be read or does not pass the checks; the message names the file."""
 
 

@@ -32,6 +32,7 @@ import time
 from . import pdu as P
 from .constants import MAX_PDU, Error, OpMode, PduType, Scope, State, TransportProtocol
 from .values import PayloadCodec, check_value, count_of
+from ...plant.errors import Error as ComanipError
 
 __all__ = ["Master", "DcpError", "DcpTimeout", "IN_DATA_ID", "OUT_DATA_ID", "MASTER_DROP_REASONS"]
 
@@ -50,7 +51,7 @@ MASTER_DROP_REASONS = P.DROP_REASONS + (
 )
 
 
-class DcpError(RuntimeError):
+class DcpError(ComanipError, RuntimeError):
     """The slave refused a request, failed, or the master was used out of order."""
 
 

@@ -26,6 +26,7 @@ import struct
 import uuid
 
 from .constants import MAX_PDU, Error, PduType, State
+from ...plant.errors import Error as ComanipError
 
 __all__ = [
     "DROP_REASONS", "Malformed", "PduTooLarge", "LAYOUTS", "PDU_CLASSES", "encode", "decode", "pdu_name",
@@ -42,7 +43,7 @@ DROP_REASONS = (
 )
 
 
-class Malformed(ValueError):
+class Malformed(ComanipError, ValueError):
     """A datagram that is not a valid PDU; ``reason`` is one of ``DROP_REASONS``.
 
     ``header`` is ``(type_id, pdu_seq_id, receiver)`` when the datagram is a request whose header
@@ -55,7 +56,7 @@ class Malformed(ValueError):
         self.header = header
 
 
-class PduTooLarge(ValueError):
+class PduTooLarge(ComanipError, ValueError):
     """``encode`` refused a PDU longer than MAX_PDU bytes."""
 
 

@@ -14,7 +14,7 @@ import importlib
 import signal
 import sys
 
-from .errors import Interrupted, OneLineParser, UserError
+from .errors import Interrupted, OneLineParser
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
@@ -83,15 +83,18 @@ def _main(argv):
             parser.print_help()
             return 0 if args.command is None else 2
         command = args.command
-        from comanip.plant.validation import ParameterError
-
         try:
             return args.func(args) or 0
-        except (UserError, ParameterError) as exc:
+        except Exception as exc:  # one mapping of exceptions to exit statuses: comanip.command.exit_status
+            from comanip.command import error_text, exit_status
+
+            status = exit_status(exc)
+            if status is None:
+                raise  # a bug: its traceback shows
             from ..system.names import escaped
 
-            print(f"comanip {command}: error: {escaped(' '.join(str(exc).split()))}", file=sys.stderr)
-            return 2
+            print(f"comanip {command}: error: {escaped(error_text(exc))}", file=sys.stderr)
+            return status
     except KeyboardInterrupt as exc:  # errors.Interrupted (SIGTERM, SIGINT) or Ctrl-C's own KeyboardInterrupt
         signum = getattr(exc, "signum", signal.SIGINT)
         name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"

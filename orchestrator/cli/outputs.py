@@ -1,11 +1,12 @@
 """The output folder of ``comanip run``: it shows the files of one run, and never loses a file of the user's.
 
-The rule for what a run may remove or replace (README, "comanip run"): only a file it can prove
-comanip wrote — one listed in the previous run's metrics.json with its size and SHA-256 and
-unchanged since (same size, same SHA-256, a regular file) — or a file it wrote itself.  Anything
-else stays: a file comanip never wrote, one changed since, one whose record has no hash, a
-symbolic link, a FIFO.  The previous run's metrics.json is replaced only if it is a comanip
-run's record (``RECORD``), read as a regular file of at most ``MAX_RECORD_BYTES``.
+The rule for what a run may remove or replace (docs/design.md, "Files comanip writes"): only a file it can
+prove comanip wrote — one listed in the previous run's metrics.json with its size and SHA-256 and unchanged
+since (same size, same SHA-256, a regular file) — or a file it wrote itself.  Anything else stays: a file
+comanip never wrote, one changed since, one whose record has no hash, a symbolic link, a FIFO, a device.
+The previous run's metrics.json is replaced only if it is a comanip run's record (``RECORD``), read as a
+regular file of at most ``MAX_RECORD_BYTES``.  Every file goes through ``orchestrator.files`` (O_EXCL
+temporaries in the folder, never through a link).
 
 The steps of a run:
 
@@ -15,13 +16,19 @@ The steps of a run:
   partial CSV, the figures) and the run's input files.  A name that is one of the inputs, or
   that exists and is not provably the previous run's, is a one-line error (exit 2): the run
   would replace a file of the user's.  Nothing is written or removed yet.
-* ``create()``: the folder (and its parents) are made and a probe file shows they can be written.
-* ``begin()``: once the first FMU set-up has succeeded, the previous run's provable files are
-  removed, its metrics.json last; each is checked again just before.
-* ``write(name, data)``: atomically (``orchestrator.files.write_atomic``), recording size and
-  SHA-256 for this run's metrics.json; a write that fails (a full disk) removes this run's files
-  again, so that what is left is never a complete-looking set.  A claimed name that appeared in
-  the folder meanwhile is not overwritten.
+* ``create()``: the folder (and its parents) are made and locked (``files.Lock``, ``.comanip.lock``): a
+  second run into the same folder meanwhile exits 2 naming this one's PID.
+* ``begin()``: once the first FMU set-up has succeeded; the claimed names are checked again.
+* ``write(name, data)``: staged (written and fsynced under a temporary name in the folder), recording size
+  and SHA-256 for this run's metrics.json.  Nothing the previous run left is touched yet.
+* the run's record with its final status (complete, failed, interrupted: ``write(RECORD, ...)``) commits
+  the run: the previous metrics.json is removed first, this run's files are renamed into place, the previous
+  run's other provable files are removed, and this run's metrics.json is renamed into place last.  So a
+  metrics.json always describes the files beside it, and a run whose writing fails (a full disk, a read-only
+  folder, a refused name) or that stops before its record keeps the previous run's complete results as
+  they were: its staged files are removed (``discard``).
+* ``abandon()`` (always, last): discards what was not committed, releases the lock, and removes the folders
+  ``create`` made if nothing was committed.
 """
 
 import errno
@@ -30,10 +37,9 @@ import json
 import os
 import re
 import stat
-import tempfile
 from pathlib import Path
 
-from ..files import write_atomic
+from .. import files
 from .errors import UserError
 
 __all__ = ["OutputFolder", "WriteFailed", "FIGURES", "RECORD", "MAX_RECORD_BYTES", "partial_name", "file_record",
@@ -61,8 +67,7 @@ class WriteFailed(UserError):
     """A file of the run could not be written (full disk, read-only folder)."""
 
 
-def _describe(exc):
-    return exc.strerror or str(exc) if isinstance(exc, OSError) else str(exc)
+_describe = files.describe
 
 
 def _plain(name):
@@ -159,6 +164,9 @@ class OutputFolder:
         self.previous = {}  # name -> record: the previous run's files, provably unchanged (claim)
         self.created = []  # folders create() made
         self.begun = False
+        self.staged = {}  # name -> its temporary file in the folder, written and fsynced, not yet in place
+        self.committed = set()  # names this run has put in place
+        self.lock = None  # files.Lock of the folder, from create() to abandon()
 
     # ------------------------------------------------------------------ before the run
     def check(self):
@@ -216,30 +224,38 @@ class OutputFolder:
         return provable_files(self.path, provenance)
 
     def create(self):
-        """Create the folder (and its parents) and make sure a file can be written in it."""
+        """Create the folder (and its parents) and lock it (``files.Lock``): a second run there exits 2."""
         missing = [p for p in (self.path, *self.path.parents) if _lstat(p) is None]
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             self.created = missing
-            fd, probe = tempfile.mkstemp(prefix=".comanip-probe-", dir=self.path)
-            os.close(fd)
-            os.unlink(probe)
-        except OSError as exc:
+            self.lock = files.Lock(self.path / files.LOCK_NAME, f"{self.option} {self.shown}").acquire()
+        except (OSError, RecursionError) as exc:
+            self.abandon()
             raise UserError(f"{self.option} {self.shown}: cannot write there: {_describe(exc)}") from None
+        except UserError:
+            self.abandon()
+            raise
 
     def abandon(self):
-        """After a run that wrote nothing: remove the folders ``create`` made (if they are still empty)."""
-        if self.written:
+        """After a run (always): remove what was staged and not committed, release the lock, and remove the
+        folders ``create`` made if this run left nothing in them."""
+        self.discard()
+        lock, self.lock = getattr(self, "lock", None), None
+        if lock is not None:
+            lock.release()
+        if self.committed:
             return
         for folder in self.created:
             try:
                 folder.rmdir()
             except OSError:
                 break
+        self.created = []
 
     # ------------------------------------------------------------------ the run
     def begin(self):
-        """Remove the previous run's files that are provably its (once), its metrics.json last."""
+        """Once the first FMU set-up has succeeded: check again that no claimed name appeared meanwhile."""
         if self.begun:
             return
         self.begun = True
@@ -250,22 +266,15 @@ class OutputFolder:
             if st is not None and name != RECORD and name not in current:
                 raise UserError(f"{shown}: {self.path / name} appeared during the set-up and is not comanip's: "
                                 "comanip does not replace it")
-        for name in [*current, RECORD]:
-            target = self.path / name
-            try:
-                if _lstat(target) is not None:
-                    target.unlink()
-            except OSError as exc:
-                raise WriteFailed(f"{target}: cannot remove the previous run's file: {_describe(exc)}") from None
-        self.previous = {}
 
     def write(self, name, data):
-        """Write ``data`` (str, bytes, or an iterable of bytes pieces) as ``name`` atomically, recording its size and
-        SHA-256; a failure removes this run's files (WriteFailed)."""
+        """Stage ``data`` (str, bytes, or an iterable of bytes pieces) as ``name``, recording its size and SHA-256;
+        the record (``RECORD``) with a final status commits the run (module doc).  A failure removes what this
+        run staged and leaves the folder as it was (WriteFailed)."""
         target = self.path / name
         if self.claimed is not None and name not in self.claimed:
             raise ValueError(f"{name}: not a name this run claimed")  # a programming error, never the user's
-        if name not in self.written and _lstat(target) is not None:
+        if name not in self.written and name != RECORD and _lstat(target) is not None and name not in self.previous:
             self.discard()
             raise WriteFailed(f"{target}: appeared during the run and is not this run's: not replaced (this run's "
                               "files were removed)")
@@ -273,37 +282,93 @@ class OutputFolder:
             data = data.encode("utf-8")
         pieces = [data] if isinstance(data, (bytes, bytearray, memoryview)) else data
         digest, size = hashlib.sha256(), 0
+        kept = bytearray() if name == RECORD else None
 
         def hashed():
             nonlocal size
             for piece in pieces:
                 digest.update(piece)
                 size += len(piece)
+                if kept is not None:
+                    kept.extend(piece)
                 yield piece
 
         try:
-            write_atomic(target, hashed())
-        except OSError as exc:
+            tmp = files.write_atomic(target, hashed(), replace=True, stage=True)
+        except (OSError, RecursionError) as exc:
             self.discard()
             raise WriteFailed(f"{target}: cannot write: {_describe(exc)} (this run's files were removed)") from None
+        except UserError as exc:
+            self.discard()
+            raise WriteFailed(f"{exc} (this run's files were removed)") from None
+        if name in self.staged:
+            _unlink(self.staged[name])
+        self.staged[name] = tmp
         if name not in self.written:
             self.written.append(name)
         self.records[name] = {"name": name, "size": size, "sha256": digest.hexdigest()}
+        if kept is not None and _final(kept):
+            self.commit()
         return target
+
+    def commit(self):
+        """Put this run's staged files in place of the previous run's, its metrics.json last (module doc)."""
+        shown = f"{self.option} {self.shown}"
+        try:
+            current = self._previous_files(shown)
+            for name in self.staged:  # a name of the user's that appeared meanwhile stays
+                st = _lstat(self.path / name)
+                if name != RECORD and st is not None and name not in current and name not in self.committed:
+                    raise WriteFailed(f"{self.path / name}: appeared during the run and is not this run's: not "
+                                      "replaced (this run's files were removed)")
+            if _lstat(self.path / RECORD) is not None and RECORD not in self.committed:
+                os.unlink(self.path / RECORD)  # the previous record first: it must not describe files now gone
+            for name, tmp in list(self.staged.items()):
+                if name != RECORD:
+                    os.replace(tmp, self.path / name)
+                    self.committed.add(name)
+                    del self.staged[name]
+            for name, rec in current.items():  # the previous run's files this run did not write
+                if name not in self.committed and _sha256_of(self.path / name, rec["size"]) == rec["sha256"]:
+                    os.unlink(self.path / name)
+            os.replace(self.staged.pop(RECORD), self.path / RECORD)
+            self.committed.add(RECORD)
+            files.fsync_folder(self.path)
+        except (OSError, RecursionError) as exc:
+            self.discard()
+            raise WriteFailed(f"{self.path}: cannot put this run's files in place: {_describe(exc)}") from None
+        except UserError:
+            self.discard()
+            raise
+        self.previous = {}
 
     def file_records(self):
         """[file_record] of this run's files but metrics.json, in the order written (for its provenance)."""
         return [self.records[n] for n in self.written if n != RECORD]
 
     def discard(self):
-        """Remove every file this run wrote, its metrics.json (the run's claim to the folder) first."""
-        for name in sorted(self.written, key=lambda n: n != RECORD):
-            try:
-                (self.path / name).unlink()
-            except OSError:
-                pass
-        self.written = []
-        self.records = {}
+        """Remove every file this run staged and did not commit (the folder keeps what it held)."""
+        for tmp in self.staged.values():
+            _unlink(tmp)
+        self.staged = {}
+        self.written = [n for n in self.written if n in self.committed]
+        self.records = {n: r for n, r in self.records.items() if n in self.committed}
+
+
+def _final(record):
+    """True if the metrics.json text ``record`` (bytes) has a final status: its run is over."""
+    try:
+        status = json.loads(bytes(record).decode("utf-8")).get("provenance", {}).get("status")
+    except (ValueError, AttributeError):
+        return False
+    return status in ("complete", "failed", "interrupted")
+
+
+def _unlink(path):
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
 
 
 def _same_file(target, path):

@@ -31,11 +31,12 @@ from comanip.hil_link.dcp.slave import Slave
 
 from ..files import write_atomic
 from .target import _peer_text, _raise_stop, _Stop, parameter_summary
+from comanip.plant.errors import Error
 
 __all__ = ["ControllerSlave", "run_dcp_target", "DcpxWriteError", "DEFAULT_MASTER_TIMEOUT_S", "MAX_MASTER_TIMEOUT_S"]
 
 
-class DcpxWriteError(OSError):
+class DcpxWriteError(Error, OSError):
     """The dcpx file could not be written (``--write-dcpx``)."""
 
 _OUTPUTS = tuple(CONTROLLER_OUTPUTS)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from .classes import CLASSES, DIVERGED, FAILED, GROWING, SATURATED, STABLE
 from .table import BOOKKEEPING, read_rows
+from comanip.plant.errors import Error
 
 __all__ = ["plot_table", "PlotError", "LABELS", "DEFAULT_METRICS", "CLASS_STYLES"]
 
@@ -54,7 +55,7 @@ CLASS_STYLES = {
 _WORST = {c: i for i, c in enumerate(CLASSES)}  # stable < saturated < growing < diverged < failed
 
 
-class PlotError(ValueError):
+class PlotError(Error, ValueError):
     """A plot request the table cannot satisfy; the message names what is available."""
 
 

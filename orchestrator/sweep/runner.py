@@ -33,6 +33,7 @@ from pathlib import Path
 from .classes import CLASSES, FAILED, RULE, point_class
 from .spec import MODES, SpecError
 from .table import Journal, TableError, flatten_row, paths_for, read_journal, read_table, write_table
+from comanip.plant.errors import Error
 
 __all__ = ["SweepOptions", "Plan", "prepare", "run_sweep", "execute", "SweepError", "DEFAULT_RECYCLE_AFTER"]
 
@@ -53,7 +54,7 @@ WORKER_CONFIG = {
 LOG_ENV = "COMANIP_SWEEP_LOG"  # the local cluster's log level (default CRITICAL: quiet), e.g. INFO to see it work
 
 
-class SweepError(RuntimeError):
+class SweepError(Error, RuntimeError):
     """A sweep that cannot start or go on (no workers, a lost scheduler); the message says what to do."""
 
 

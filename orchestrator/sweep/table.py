@@ -23,6 +23,7 @@ import os
 from pathlib import Path
 
 from .classes import point_class
+from comanip.plant.errors import Error
 
 __all__ = ["Journal", "flatten_row", "read_rows", "write_table", "read_table", "paths_for", "TableError",
            "META_KEY", "JOURNAL_VERSION", "BOOKKEEPING"]
@@ -33,7 +34,7 @@ BOOKKEEPING = ("point", "status", "class", "message", "attempts", "floquet_radiu
                "worker_pid", "worker_points")
 
 
-class TableError(ValueError):
+class TableError(Error, ValueError):
     """A table or journal that cannot be read or does not belong to this sweep; the message names the file."""
 
 

@@ -20,6 +20,7 @@ from ..files import write_atomic
 from .names import escaped, normalisation_note
 from .ssv import SSC_NS, SSV_NS, SpellingError, SSVError, parse_real, read_ssv, ssv_values
 from .xmlsafe import UnsafeXML, parse_xml_file
+from comanip.plant.errors import Error
 
 __all__ = [
     "SSD_NS",
@@ -52,7 +53,7 @@ FMU_TYPE = "application/x-fmu-sharedlibrary"
 VALUE_TYPES = ("Real", "Integer", "Boolean", "String")  # String: parameters only (the master connects no Strings)
 
 
-class SSPError(ValueError):
+class SSPError(Error, ValueError):
     """A malformed or unsupported system description; the message names the file and the place."""
 
 

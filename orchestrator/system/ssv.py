@@ -18,6 +18,7 @@ import xml.etree.ElementTree as ET
 
 from ..files import write_atomic
 from .xmlsafe import UnsafeXML, parse_xml_file
+from comanip.plant.errors import Error
 
 __all__ = ["SSV_NS", "SSC_NS", "read_ssv", "write_ssv", "ssv_values", "parameter_set_element", "SSVError",
            "INTEGER_MIN", "INTEGER_MAX", "MAX_VALUE_CHARS", "SpellingError", "parse_real", "parse_integer",
@@ -30,7 +31,7 @@ SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 INTEGER_MIN, INTEGER_MAX = -(2 ** 31), 2 ** 31 - 1  # SSP's and FMI 2.0's Integer is 32 bits (xs:int, fmi2Integer)
 
 
-class SSVError(ValueError):
+class SSVError(Error, ValueError):
     """A malformed or unreadable parameter set; the message names the file (and the parameter)."""
 
 
@@ -44,7 +45,7 @@ REAL_SPELLING = "digits with an optional sign, decimal point and exponent, e.g. 
 INTEGER_SPELLING = "digits with an optional sign, e.g. 10 or -3"
 
 
-class SpellingError(ValueError):
+class SpellingError(Error, ValueError):
     """A value's text that is not one of the spellings (module doc); the message says what it is and what is allowed."""
 
 

@@ -9,6 +9,7 @@ import os
 import stat
 import xml.etree.ElementTree as ET
 from xml.parsers import expat
+from comanip.plant.errors import Error
 
 __all__ = ["UnsafeXML", "NotRegularFile", "parse_xml_bytes", "parse_xml_file", "read_regular", "file_kind",
            "MAX_XML_BYTES", "MAX_DEPTH"]
@@ -17,7 +18,7 @@ MAX_XML_BYTES = 16 * 1024 * 1024
 MAX_DEPTH = 64
 
 
-class UnsafeXML(ValueError):
+class UnsafeXML(Error, ValueError):
     """Malformed or dangerous XML; the message names the file."""
 
 
