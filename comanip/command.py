@@ -79,7 +79,7 @@ def exit_status(exc):
     from comanip.orchestrator.errors import UserError
     from comanip.plant.errors import Error
 
-    if isinstance(exc, (UserError, OSError, RecursionError)) or (isinstance(exc, Error) and isinstance(exc, ValueError)):
+    if isinstance(exc, (UserError, OSError, RecursionError)) or isinstance(exc, Error) and isinstance(exc, ValueError):
         return 2
     if isinstance(exc, Error):
         return 1

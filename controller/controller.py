@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, arm_constants, check_regular
+from ..plant.errors import Error
 from ..plant.faults import FAULT_DIVERGED, FAULT_INPUT
 from ..plant.validation import (
     ParameterError,
@@ -47,7 +48,6 @@ from ..plant.validation import (
     require_positive,
 )
 from .estimator import IntegratorChainEstimator, psi
-from ..plant.errors import Error
 
 __all__ = [
     "ControllerParams",

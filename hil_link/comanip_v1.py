@@ -26,6 +26,7 @@ import select
 import socket
 import struct
 import time
+
 from ..plant.errors import Error
 
 __all__ = [

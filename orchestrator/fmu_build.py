@@ -40,8 +40,9 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from . import FMU_SOURCES, SSP_DIR
 from comanip.plant.errors import Error
+
+from . import FMU_SOURCES, SSP_DIR
 
 __all__ = ["FmuSpec", "FMU_SPECS", "FMI3_MODELS", "FMI_VERSIONS", "DEFAULT_FMU_DIR", "default_fmu_dir", "fmi_dir",
            "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "BuildError"]

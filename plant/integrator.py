@@ -29,10 +29,10 @@ by; the controller's F_R is only what it commands in its nominal model.
 import math
 
 from .arm import PAPER_ARM, arm_constants
+from .errors import Error
 from .faults import FAULT_DIVERGED
 from .mass_laws import PAPER_MASS
 from .validation import require_finite, require_integer
-from .errors import Error
 
 __all__ = ["ArmPlant", "PAPER_Q0", "PlantDiverged", "MAX_SUBSTEPS"]
 

@@ -8,8 +8,8 @@ value given and the allowed range.  Standard library only (runs inside FMUs).
 
 import math
 
-from .faults import FAULT_DIVERGED, FAULT_PARAMETER
 from .errors import Error
+from .faults import FAULT_DIVERGED, FAULT_PARAMETER
 
 __all__ = [
     "ParameterError",

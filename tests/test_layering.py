@@ -5,7 +5,8 @@ have no Python packages at all (and an FMU that imports numpy aborts when a
 native host unloads it).  So every import of every module, at any depth (also
 inside functions), must be of the standard library or of what the folder may
 use: ``plant/`` nothing else; ``controller/`` outside ``design/`` also
-``plant``; ``hil_link/`` nothing else but ``plant/errors.py`` (``comanip.Error``); ``fmus/`` pythonfmu or pythonfmu3 (each FMU carries its own: FMI 2.0 or 3.0).
+``plant``; ``hil_link/`` nothing else but ``plant/errors.py``
+(``comanip.Error``); ``fmus/`` pythonfmu or pythonfmu3 (each FMU carries its own: FMI 2.0 or 3.0).
 And the control law never imports its design tools (numpy, scipy, cvxpy).
 Every import is resolved to its absolute name under ``comanip`` (the folders are
 its sub-packages, pyproject.toml), relative ones included.

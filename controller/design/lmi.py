@@ -32,11 +32,11 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from comanip.plant.errors import Error
 from comanip.plant.validation import ParameterError, check_gains, check_mass_range, require_integer, require_positive
 
 from .jsonable import jsonable
 from .settling import settling_time_5pct
-from comanip.plant.errors import Error
 
 __all__ = [
     "SolverFailed",

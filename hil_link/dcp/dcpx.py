@@ -19,9 +19,9 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ...plant.errors import Error
 from .constants import DataType
 from .values import check_value
-from ...plant.errors import Error
 
 __all__ = [
     "DcpxError", "Variable", "PortSet", "Resolution", "ResolutionRange", "NonRealTime", "SlaveDescription",

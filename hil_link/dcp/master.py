@@ -29,10 +29,10 @@ import select
 import socket
 import time
 
+from ...plant.errors import Error as ComanipError
 from . import pdu as P
 from .constants import MAX_PDU, Error, OpMode, PduType, Scope, State, TransportProtocol
 from .values import PayloadCodec, check_value, count_of
-from ...plant.errors import Error as ComanipError
 
 __all__ = ["Master", "DcpError", "DcpTimeout", "IN_DATA_ID", "OUT_DATA_ID", "MASTER_DROP_REASONS"]
 

@@ -25,8 +25,8 @@ import socket
 import struct
 import uuid
 
-from .constants import MAX_PDU, Error, PduType, State
 from ...plant.errors import Error as ComanipError
+from .constants import MAX_PDU, Error, PduType, State
 
 __all__ = [
     "DROP_REASONS", "Malformed", "PduTooLarge", "LAYOUTS", "PDU_CLASSES", "encode", "decode", "pdu_name",

@@ -28,10 +28,10 @@ from comanip.hil_link.comanip_v1 import start_time_problem
 from comanip.hil_link.dcp import dcpx
 from comanip.hil_link.dcp.constants import OpMode, State
 from comanip.hil_link.dcp.slave import Slave
+from comanip.plant.errors import Error
 
 from ..files import write_atomic
 from .target import _peer_text, _raise_stop, _Stop, parameter_summary
-from comanip.plant.errors import Error
 
 __all__ = ["ControllerSlave", "run_dcp_target", "DcpxWriteError", "DEFAULT_MASTER_TIMEOUT_S", "MAX_MASTER_TIMEOUT_S"]
 

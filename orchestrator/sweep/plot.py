@@ -21,9 +21,10 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
+from comanip.plant.errors import Error
+
 from .classes import CLASSES, DIVERGED, FAILED, GROWING, SATURATED, STABLE
 from .table import BOOKKEEPING, read_rows
-from comanip.plant.errors import Error
 
 __all__ = ["plot_table", "PlotError", "LABELS", "DEFAULT_METRICS", "CLASS_STYLES"]
 

@@ -30,10 +30,11 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from comanip.plant.errors import Error
+
 from .classes import CLASSES, FAILED, RULE, point_class
 from .spec import MODES, SpecError
 from .table import Journal, TableError, flatten_row, paths_for, read_journal, read_table, write_table
-from comanip.plant.errors import Error
 
 __all__ = ["SweepOptions", "Plan", "prepare", "run_sweep", "execute", "SweepError", "DEFAULT_RECYCLE_AFTER"]
 

@@ -22,8 +22,9 @@ import math
 import os
 from pathlib import Path
 
-from .classes import point_class
 from comanip.plant.errors import Error
+
+from .classes import point_class
 
 __all__ = ["Journal", "flatten_row", "read_rows", "write_table", "read_table", "paths_for", "TableError",
            "META_KEY", "JOURNAL_VERSION", "BOOKKEEPING"]

@@ -16,11 +16,12 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from comanip.plant.errors import Error
+
 from ..files import write_atomic
 from .names import escaped, normalisation_note
 from .ssv import SSC_NS, SSV_NS, SpellingError, SSVError, parse_real, read_ssv, ssv_values
 from .xmlsafe import UnsafeXML, parse_xml_file
-from comanip.plant.errors import Error
 
 __all__ = [
     "SSD_NS",

@@ -16,9 +16,10 @@ value anyone means; Python would read it as ``inf``).
 import re
 import xml.etree.ElementTree as ET
 
+from comanip.plant.errors import Error
+
 from ..files import write_atomic
 from .xmlsafe import UnsafeXML, parse_xml_file
-from comanip.plant.errors import Error
 
 __all__ = ["SSV_NS", "SSC_NS", "read_ssv", "write_ssv", "ssv_values", "parameter_set_element", "SSVError",
            "INTEGER_MIN", "INTEGER_MAX", "MAX_VALUE_CHARS", "SpellingError", "parse_real", "parse_integer",

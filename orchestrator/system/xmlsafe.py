@@ -9,6 +9,7 @@ import os
 import stat
 import xml.etree.ElementTree as ET
 from xml.parsers import expat
+
 from comanip.plant.errors import Error
 
 __all__ = ["UnsafeXML", "NotRegularFile", "parse_xml_bytes", "parse_xml_file", "read_regular", "file_kind",
