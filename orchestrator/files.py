@@ -31,7 +31,7 @@ from pathlib import Path
 from .errors import UserError
 
 __all__ = ["write_atomic", "check_target", "WriteRefused", "Busy", "Lock", "describe", "kind_of", "lstat_or_none",
-           "open_append", "remove_if_regular", "fsync_folder", "has_marker", "TEMP_SUFFIX", "LOCK_NAME"]
+           "open_append", "remove_if_regular", "fsync_folder", "has_marker", "sha256_of", "TEMP_SUFFIX", "LOCK_NAME"]
 
 TEMP_SUFFIX = ".comanip-tmp"  # .<name>.<random>.comanip-tmp: a temporary file of this module's
 LOCK_NAME = ".comanip.lock"  # an output folder's lock file
@@ -225,6 +225,32 @@ def open_append(path, header=None):
         os.close(fd)
         raise WriteRefused(f"{path}: is {kind_of(st)}: comanip appends only to regular files it wrote")
     return os.fdopen(fd, "ab")
+
+
+def sha256_of(path, size):
+    """SHA-256 (hex) of the regular file ``path`` if it has ``size`` bytes, else None (never follows a link, never
+    blocks on a FIFO): how comanip proves a file is one it wrote and recorded."""
+    import hashlib
+
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | _FLAGS)
+    except OSError:
+        return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size != size:
+            return None
+        h = hashlib.sha256()
+        while True:
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            h.update(chunk)
+        return h.hexdigest()
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
 
 
 def has_marker(path, marker, where="tail", size=65536):

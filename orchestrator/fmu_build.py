@@ -43,6 +43,7 @@ from pathlib import Path
 from comanip.plant.errors import Error
 
 from . import FMU_SOURCES, SSP_DIR
+from .files import write_atomic
 
 __all__ = ["FmuSpec", "FMU_SPECS", "FMI3_MODELS", "FMI_VERSIONS", "DEFAULT_FMU_DIR", "default_fmu_dir", "fmi_dir",
            "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "BuildError"]
@@ -319,9 +320,8 @@ def build_fmu(spec, out_dir, force=False, fmi=2):
             raise BuildError(f"building {spec.model_identifier} from fmus/{spec.script} failed: {tail[0]}")
         if sys.platform.startswith("linux"):
             built = _install_shim(built, spec.model_identifier, tmp, fmi)
-        tmp_target = target.with_suffix(f".fmu.tmp-{os.getpid()}")
-        shutil.copy2(built, tmp_target)
-        os.replace(tmp_target, target)
+        with open(built, "rb") as f:  # through comanip's one writer: never over a link, folder or device
+            write_atomic(target, lambda out: shutil.copyfileobj(f, out, 1 << 20), replace=True)
     return target, True
 
 

@@ -116,26 +116,7 @@ def _read_record(path):
     return prov
 
 
-def _sha256_of(path, size):
-    """SHA-256 of the regular file ``path`` if it has ``size`` bytes, else None (never follows a link)."""
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError:
-        return None
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode) or st.st_size != size:
-            return None
-        h = hashlib.sha256()
-        while True:
-            chunk = os.read(fd, 1 << 20)
-            if not chunk:
-                break
-            h.update(chunk)
-        return h.hexdigest()
-    finally:
-        os.close(fd)
+_sha256_of = files.sha256_of
 
 
 def provable_files(folder, provenance):

@@ -222,9 +222,26 @@ def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.00
     return 0
 
 
+DCPX_MARK = b'generationTool="comanip"'  # what every dcpx file comanip writes says in its root element
+
+
+def is_comanip_dcpx(path):
+    """True if ``path`` is a regular file holding a DCP slave description comanip wrote."""
+    from ..files import has_marker
+
+    return has_marker(path, DCPX_MARK, where="head", size=4096)
+
+
+def check_dcpx_target(path):
+    """Refuse (files.WriteRefused, exit 2) a --write-dcpx path comanip would not replace, before the target starts."""
+    from ..files import check_target
+
+    check_target(path, provable=is_comanip_dcpx, why="a dcpx file comanip wrote")
+
+
 def _write(path, description):
     text = dcpx.to_xml(description).decode("utf-8")
-    try:
-        write_atomic(path, text)
+    try:  # never over a device, FIFO, link or a file of the user's: only over a dcpx file comanip wrote
+        write_atomic(path, text, replace=False, provable=is_comanip_dcpx, why="a dcpx file comanip wrote")
     except OSError as exc:
         raise DcpxWriteError(exc.errno, exc.strerror) from None

@@ -17,12 +17,14 @@ Axes carry their units (the table's metadata), and the title says what the point
 the scheme, unless they are axes themselves.
 """
 
+import io
 import math
 from collections import defaultdict
 from pathlib import Path
 
 from comanip.plant.errors import Error
 
+from .. import files
 from .classes import CLASSES, DIVERGED, FAILED, GROWING, SATURATED, STABLE
 from .table import BOOKKEEPING, read_rows
 
@@ -201,9 +203,21 @@ def plot_table(path, metrics=None, x=None, y=None, out=None):
     fig.suptitle(_title(meta, path, len(rows), complete), fontsize=10)
     fig.tight_layout()
     out = Path(out) if out else path.with_name(path.name.split(".")[0] + ".png")
-    fig.savefig(out, dpi=90)
+    files.check_target(out, provable=is_figure, why="a figure comanip drew")  # before the drawing is rendered
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, metadata={"Software": FIGURE_MARK.decode()})
     plt.close(fig)
+    files.write_atomic(out, buf.getvalue(), replace=False, provable=is_figure, why="a figure comanip drew")
     return out
+
+
+FIGURE_MARK = b"comanip sweep plot"  # the PNG's Software text: how a later plot proves the file is comanip's
+
+
+def is_figure(path):
+    """True if ``path`` is a regular file holding a PNG that ``comanip sweep plot`` drew (its Software text)."""
+    return files.has_marker(path, b"\x89PNG", where="head", size=8) and files.has_marker(path, FIGURE_MARK,
+                                                                                        where="head", size=4096)
 
 
 def _tick(v):

@@ -34,7 +34,19 @@ from comanip.plant.errors import Error
 
 from .classes import CLASSES, FAILED, RULE, point_class
 from .spec import MODES, SpecError
-from .table import Journal, TableError, flatten_row, paths_for, read_journal, read_table, write_table
+from .table import (
+    Journal,
+    TableError,
+    csv_of_table,
+    flatten_row,
+    is_journal,
+    is_table,
+    lock_for,
+    paths_for,
+    read_journal,
+    read_table,
+    write_table,
+)
 
 __all__ = ["SweepOptions", "Plan", "prepare", "run_sweep", "execute", "SweepError", "DEFAULT_RECYCLE_AFTER"]
 
@@ -194,30 +206,52 @@ def prepare(spec, options):
 # --------------------------------------------------------------------------------------------- resume
 
 
+def _check_targets(options):
+    """Refuse, before anything is computed, a table, journal or CSV path comanip would not replace (a link, a
+    folder, a FIFO, a device, a file that is not comanip's: ``files.check_target``), even with --overwrite.
+    Returns True if the CSV there is the existing table's own (which this sweep may replace or remove)."""
+    from .. import files
+
+    table, journal, csv = paths_for(options.table)
+    files.check_target(table, provable=is_table, why="a comanip sweep table")
+    files.check_target(journal, provable=is_journal, why="a comanip sweep journal")
+    own_csv = csv_of_table(table, csv)
+    if options.csv:
+        files.check_target(csv, provable=lambda p: own_csv, why="the CSV of the comanip table beside it")
+    return own_csv
+
+
 def _existing(plan, options):
-    """{point: row} already computed (table and journal), after checking they belong to this sweep."""
+    """{point: row} already computed (table and journal), after checking they belong to this sweep.
+
+    --overwrite starts again without removing anything yet: the new journal replaces the old one, the new
+    table the old one once every point has a row (so a sweep that fails keeps the previous table)."""
     table, journal, csv = paths_for(options.table)
     if options.overwrite:
-        for p in (table, journal, csv):
-            p.unlink(missing_ok=True)
         return {}
-    found = [p for p in (table, journal) if p.exists()]
+    found = [p for p in (table, journal) if files_lstat(p) is not None]
     if found and not options.resume:
         raise SpecError(f"{found[0]}: exists (a sweep's {'table' if found[0] == table else 'journal'}): "
                         f"--resume computes what it lacks, --overwrite starts again")
     rows = {}
     try:
-        if table.exists():
+        if files_lstat(table) is not None:
             meta, old = read_table(table)
             _same_sweep(meta, plan, table)
             rows.update((r["point"], r) for r in old)
-        if journal.exists():
+        if files_lstat(journal) is not None:
             header, old = read_journal(journal)
             _same_sweep(header, plan, journal)
             rows.update((r["point"], r) for r in old)
     except TableError as exc:
         raise SpecError(str(exc)) from None
     return {k: r for k, r in rows.items() if 0 <= k < len(plan.tasks)}
+
+
+def files_lstat(path):
+    from ..files import lstat_or_none
+
+    return lstat_or_none(path)
 
 
 def _same_sweep(meta, plan, path):
@@ -236,13 +270,22 @@ def run_sweep(spec, options):
     plan = prepare(spec, options)
     table, journal_path, csv = paths_for(options.table)
     table.parent.mkdir(parents=True, exist_ok=True)
+    with lock_for(table):  # a second sweep into this table meanwhile exits 2 naming this one's PID
+        return _run_locked(plan, options, stream, table, journal_path, csv)
+
+
+def _run_locked(plan, options, stream, table, journal_path, csv):
+    from ..files import remove_if_regular
+
+    own_csv = _check_targets(options)
     rows = _existing(plan, options)
     todo = [t for t in plan.tasks if rows.get(t["point"], {}).get("status") not in ("ok", "diverged")]
     summary = {"points": len(plan.tasks), "computed": 0, "todo": len(todo), "table": table, "csv": None}
     header = {k: plan.meta[k] for k in ("fingerprint", "spec_path", "system", "points", "axes", "inputs", "units",
                                         "settings")}
     if todo:
-        journal = Journal(journal_path, header)
+        journal = Journal(journal_path, header, new=options.overwrite or files_lstat(journal_path) is None,
+                          replace=options.overwrite)
         done_before = len(plan.tasks) - len(todo)
         print(f"sweep: {len(plan.tasks)} points, {len(todo)} to compute"
               + (f" ({done_before} already in the table)" if done_before else "")
@@ -259,8 +302,11 @@ def run_sweep(spec, options):
         finally:
             journal.close()
     start_cols = ["point"] + plan.input_columns
-    write_table(table, list(rows.values()), plan.meta, first=start_cols, csv=csv if options.csv else None)
-    journal_path.unlink(missing_ok=True)
+    write_table(table, list(rows.values()), plan.meta, first=start_cols, csv=csv if options.csv else None,
+                replace_csv=own_csv)
+    if own_csv and not options.csv:  # the old table's CSV no longer shows the table: it goes (only if unchanged)
+        remove_if_regular(csv)
+    remove_if_regular(journal_path)
     summary["csv"] = csv if options.csv else None
     counts = collections.Counter(r.get("class") or point_class(r["status"], None) for r in rows.values())
     summary["classes"] = {c: counts[c] for c in CLASSES}

@@ -5,7 +5,11 @@ While a sweep runs, each finished point is appended to the journal
 object per point, flushed and fsynced), so a sweep that is interrupted (Ctrl-C,
 SIGTERM, a killed command, a lost worker) keeps every point it finished.  When
 every point has a row the table is written (to a temporary name, then renamed)
-and the journal removed: a table that exists is complete.  ``--resume`` reads
+and the journal removed: a table that exists is complete.  Every file goes through
+``orchestrator.files`` (docs/design.md, "Files comanip writes"): a table is replaced only
+if it is a comanip sweep table (``is_table``), a journal only if it is a comanip journal
+(``is_journal``), a CSV only if the table beside it lists it with its size and SHA-256
+(``csv_of_table``: the metadata's ``csv``); never a link, folder, FIFO or device.  ``--resume`` reads
 the table and the journal and computes only the points with no row or a failed
 one.
 
@@ -17,16 +21,20 @@ saturated, growing, diverged, failed: ``classes``), ``message``, ``attempts``, e
 settings are in the Parquet metadata (key ``comanip.sweep``).
 """
 
+import hashlib
 import json
 import math
 import os
+import stat
 from pathlib import Path
 
 from comanip.plant.errors import Error
 
+from .. import files
 from .classes import point_class
 
 __all__ = ["Journal", "flatten_row", "read_rows", "write_table", "read_table", "paths_for", "TableError",
+           "is_table", "is_journal", "csv_of_table", "lock_for",
            "META_KEY", "JOURNAL_VERSION", "BOOKKEEPING"]
 
 META_KEY = b"comanip.sweep"
@@ -74,17 +82,23 @@ def flatten_row(row, inputs):
 
 
 class Journal:
-    """Append-only JSON lines: a header {comanip_sweep, fingerprint, points}, then one row per line."""
+    """Append-only JSON lines: a header {comanip_sweep, fingerprint, points}, then one row per line.
 
-    def __init__(self, path, header):
+    A new journal (``new``) is created with its header through ``files`` (never over anything but, with
+    ``replace``, a comanip journal); an existing one (``--resume``) is appended to only if it is a regular file.
+    """
+
+    def __init__(self, path, header, new=True, replace=False):
         self.path = Path(path)
-        new = not self.path.exists() or self.path.stat().st_size == 0
-        self.f = open(self.path, "a")
+        first = json.dumps({"comanip_sweep": JOURNAL_VERSION, **header}, allow_nan=False, default=str) + "\n"
         if new:
-            self._write({"comanip_sweep": JOURNAL_VERSION, **header})
+            files.check_target(self.path, provable=is_journal if replace else None, why="a comanip sweep journal")
+            files.write_atomic(self.path, first, provable=is_journal if replace else None,
+                               replace=False, why="a comanip sweep journal")
+        self.f = files.open_append(self.path)
 
     def _write(self, obj):
-        self.f.write(json.dumps(obj, allow_nan=False, default=str) + "\n")
+        self.f.write((json.dumps(obj, allow_nan=False, default=str) + "\n").encode("utf-8"))
         self.f.flush()
         os.fsync(self.f.fileno())
 
@@ -93,6 +107,48 @@ class Journal:
 
     def close(self):
         self.f.close()
+
+
+def is_table(path):
+    """True if ``path`` is a regular file holding a comanip sweep table (any sweep's)."""
+    st = files.lstat_or_none(path)
+    if st is None or not stat.S_ISREG(st.st_mode):
+        return False
+    try:
+        read_table(path)
+    except TableError:
+        return False
+    return True
+
+
+def is_journal(path):
+    """True if ``path`` is a regular file holding a comanip sweep journal (any sweep's)."""
+    st = files.lstat_or_none(path)
+    if st is None or not stat.S_ISREG(st.st_mode):
+        return False
+    try:
+        read_journal(path)
+    except TableError:
+        return False
+    return True
+
+
+def csv_of_table(table, csv):
+    """True if the comanip table ``table`` lists the file ``csv`` (its metadata's csv: size and SHA-256) and
+    ``csv`` is still exactly that file: the table's own CSV, which a sweep may replace or remove."""
+    if not is_table(table):
+        return False
+    meta, _ = read_table(table)
+    rec = meta.get("csv")
+    if not (isinstance(rec, dict) and isinstance(rec.get("size"), int) and isinstance(rec.get("sha256"), str)):
+        return False
+    return files.sha256_of(csv, rec["size"]) == rec["sha256"]
+
+
+def lock_for(table):
+    """The ``files.Lock`` of a table: ``.<table name>.lock`` beside it."""
+    table = Path(table)
+    return files.Lock(table.with_name(f".{table.name}.lock"), f"--out {table}")
 
 
 def _point_row(obj):
@@ -118,8 +174,6 @@ def _meta_problem(meta):
 
 def _journal_lines(path):
     """The lines of the journal file (bytes); TableError if it is not a regular file or cannot be read."""
-    import stat
-
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
         fd = os.open(path, flags)
@@ -205,21 +259,32 @@ def _arrow_table(rows, meta, first=()):
                                 metadata={META_KEY: json.dumps(meta, default=str).encode()})
 
 
-def write_table(path, rows, meta, first=(), csv=None):
-    """Write the Parquet table (rows sorted by point) atomically, and the CSV beside it if ``csv``."""
+def write_table(path, rows, meta, first=(), csv=None, replace_csv=False):
+    """Write the Parquet table (rows sorted by point) and the CSV beside it if ``csv``, each atomically.
+
+    The table replaces only a comanip sweep table; the CSV only what ``replace_csv`` says was this table's CSV
+    (``csv_of_table``, asked before anything was written).  The CSV is put in place first, then the table that
+    lists it (metadata ``csv``: size and SHA-256).
+    """
     _, pq = _pyarrow()
     rows = sorted(rows, key=lambda r: r["point"])
-    table = _arrow_table(rows, meta, first)
     path = Path(path)
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    meta = dict(meta)
     if csv:
+        import pyarrow as pa
         import pyarrow.csv as pacsv
 
-        tmp = Path(csv).with_name(f"{Path(csv).name}.tmp-{os.getpid()}")
-        pacsv.write_csv(table, tmp)
-        os.replace(tmp, csv)
+        sink = pa.BufferOutputStream()
+        pacsv.write_csv(_arrow_table(rows, meta, first), sink)
+        data = sink.getvalue().to_pybytes()
+        meta["csv"] = {"name": Path(csv).name, "size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+        files.check_target(csv, replace=replace_csv, why="the CSV of a comanip table")
+    files.check_target(path, provable=is_table, why="a comanip sweep table")
+    table = _arrow_table(rows, meta, first)
+    if csv:
+        files.write_atomic(csv, data, replace=replace_csv, why="the CSV of a comanip table")
+    files.write_atomic(path, lambda f: pq.write_table(table, f), replace=False, provable=is_table,
+                       why="a comanip sweep table")
     return path
 
 

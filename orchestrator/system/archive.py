@@ -22,7 +22,7 @@ import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 
-from .. import SSP_DIR
+from .. import SSP_DIR, files
 from ..files import write_atomic
 from .names import escaped, normalisation_note, quoted
 from .parameters import check_types
@@ -241,25 +241,35 @@ def unpack(path, dest):
 # ------------------------------------------------------------------ packing
 
 
-def _zip_folder(folder, out, files=None):
-    """Zip ``files`` (default: every file below ``folder``) into ``out``, through a temporary name beside it.
+ARCHIVE_MARK = b"comanip ssp archive"  # the zip comment of every archive comanip packs: how it proves one is its
 
-    The temporary file is removed if anything fails; SSPError names ``out`` if it cannot be written.
+
+def is_comanip_archive(path):
+    """True if ``path`` is a regular file holding an archive comanip packed (its zip comment, at the end)."""
+    return files.has_marker(path, ARCHIVE_MARK, where="tail", size=1024)
+
+
+def _zip_folder(folder, out, members=None):
+    """Zip ``members`` (default: every file below ``folder``) into ``out`` through ``orchestrator.files``.
+
+    ``out`` must be absent or an archive comanip packed (``is_comanip_archive``): never a device, a FIFO, a link
+    or a file of the user's.  SSPError names ``out`` if it cannot be written.
     """
     out = Path(out)
-    tmp = out.with_name(out.name + f".tmp-{os.getpid()}")
-    if files is None:
-        files = [p for p in sorted(Path(folder).rglob("*")) if p.is_file()]
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            for path in files:
+    if members is None:
+        members = [p for p in sorted(Path(folder).rglob("*")) if p.is_file()]
+
+    def zipped(f):
+        with zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+            for path in members:
                 z.write(path, path.relative_to(folder).as_posix())
-        os.replace(tmp, out)
+            z.comment = ARCHIVE_MARK
+
+    files.check_target(out, provable=is_comanip_archive, why="an archive comanip packed")
+    try:
+        files.write_atomic(out, zipped, replace=False, provable=is_comanip_archive, why="an archive comanip packed")
     except OSError as exc:
-        raise SSPError(f"{out}: cannot write the archive: {exc.strerror or exc}") from None
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        raise SSPError(f"{out}: cannot write the archive: {files.describe(exc)}") from None
     return out
 
 
