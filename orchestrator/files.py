@@ -31,7 +31,7 @@ from pathlib import Path
 from .errors import UserError
 
 __all__ = ["write_atomic", "check_target", "WriteRefused", "Busy", "Lock", "describe", "kind_of", "lstat_or_none",
-           "open_append", "remove_if_regular", "fsync_folder", "has_marker", "sha256_of", "TEMP_SUFFIX", "LOCK_NAME"]
+           "open_append", "remove_if_regular", "make_folder", "fsync_folder", "has_marker", "sha256_of", "TEMP_SUFFIX", "LOCK_NAME"]
 
 TEMP_SUFFIX = ".comanip-tmp"  # .<name>.<random>.comanip-tmp: a temporary file of this module's
 LOCK_NAME = ".comanip.lock"  # an output folder's lock file
@@ -95,6 +95,25 @@ def check_target(path, *, replace=False, provable=None, why=None):
         return
     raise WriteRefused(f"{path}: exists and is not {why or 'a file comanip wrote'}: comanip does not replace it; "
                        "move it or give another name")
+
+
+def make_folder(folder, option):
+    """Create ``folder`` and its parents; a UserError naming ``option`` (e.g. '--out X') if it cannot be: a file or
+    a link that leads nowhere on the way, a read-only file system, a name too long, a path too deep."""
+    folder = Path(folder)
+    try:
+        for up in (folder, *folder.parents):
+            st = lstat_or_none(up)
+            if st is None:
+                continue
+            if stat.S_ISLNK(st.st_mode) and not up.exists():
+                raise UserError(f"{option}: {up}: a symbolic link that leads nowhere (dangling, or a loop)")
+            if not up.is_dir():
+                raise UserError(f"{option}: {up} is a file, not a folder")
+            break
+        folder.mkdir(parents=True, exist_ok=True)
+    except (OSError, RecursionError) as exc:
+        raise UserError(f"{option}: cannot create the folder: {describe(exc)}") from None
 
 
 def _temp_name(target):
@@ -294,7 +313,7 @@ class Lock:
             except OSError as exc:
                 if exc.errno == errno.ELOOP:
                     raise WriteRefused(f"{self.path}: is a symbolic link: not comanip's lock file; move it") from None
-                raise
+                raise UserError(f"{self.what}: cannot write there: {describe(exc)}") from None
             st = os.fstat(fd)
             if not stat.S_ISREG(st.st_mode):
                 os.close(fd)

@@ -269,7 +269,9 @@ def run_sweep(spec, options):
     stream = options.stream or sys.stderr
     plan = prepare(spec, options)
     table, journal_path, csv = paths_for(options.table)
-    table.parent.mkdir(parents=True, exist_ok=True)
+    from ..files import make_folder
+
+    make_folder(table.parent, f"--out {table}")
     with lock_for(table):  # a second sweep into this table meanwhile exits 2 naming this one's PID
         return _run_locked(plan, options, stream, table, journal_path, csv)
 
