@@ -30,8 +30,9 @@ from pathlib import Path
 
 from .errors import UserError
 
-__all__ = ["write_atomic", "check_target", "WriteRefused", "Busy", "Lock", "describe", "kind_of", "lstat_or_none",
-           "open_append", "remove_if_regular", "make_folder", "fsync_folder", "has_marker", "sha256_of", "TEMP_SUFFIX", "LOCK_NAME"]
+__all__ = ["write_atomic", "commit", "check_target", "WriteRefused", "Busy", "Lock", "describe", "kind_of",
+           "lstat_or_none", "open_append", "remove_if_regular", "make_folder", "remove_folders", "fsync_folder",
+           "has_marker", "sha256_of", "TEMP_SUFFIX", "LOCK_NAME"]
 
 TEMP_SUFFIX = ".comanip-tmp"  # .<name>.<random>.comanip-tmp: a temporary file of this module's
 LOCK_NAME = ".comanip.lock"  # an output folder's lock file
@@ -98,10 +99,13 @@ def check_target(path, *, replace=False, provable=None, why=None):
 
 
 def make_folder(folder, option):
-    """Create ``folder`` and its parents; a UserError naming ``option`` (e.g. '--out X') if it cannot be: a file or
-    a link that leads nowhere on the way, a read-only file system, a name too long, a path too deep."""
+    """Create ``folder`` and its parents (returns those it made, deepest first); a UserError naming ``option``
+    (e.g. '--out X') if it cannot be: a file or a link that leads nowhere on the way, a read-only file system, a
+    name too long, a path too deep."""
     folder = Path(folder)
+    made = []
     try:
+        made = [up for up in (folder, *folder.parents) if str(up) not in ("", ".") and lstat_or_none(up) is None]
         for up in (folder, *folder.parents):
             st = lstat_or_none(up)
             if st is None:
@@ -113,7 +117,18 @@ def make_folder(folder, option):
             break
         folder.mkdir(parents=True, exist_ok=True)
     except (OSError, RecursionError) as exc:
+        remove_folders(made)
         raise UserError(f"{option}: cannot create the folder: {describe(exc)}") from None
+    return made
+
+
+def remove_folders(made):
+    """Remove the folders ``make_folder`` made (deepest first), as long as they are empty."""
+    for up in made:
+        try:
+            os.rmdir(up)
+        except OSError:
+            break
 
 
 def _temp_name(target):

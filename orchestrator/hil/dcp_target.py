@@ -187,6 +187,8 @@ def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.00
         out.write(text + "\n")
         out.flush()
 
+    if write_dcpx is not None:
+        check_dcpx_target(write_dcpx)  # before anything is bound or said: a device, FIFO, link, file of the user's
     target = ControllerSlave(values, host, port, log=say, spin_s=spin_s, master_timeout_s=master_timeout_s)
     previous = {sig: signal.signal(sig, _raise_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     reason = None

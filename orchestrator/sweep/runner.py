@@ -269,11 +269,19 @@ def run_sweep(spec, options):
     stream = options.stream or sys.stderr
     plan = prepare(spec, options)
     table, journal_path, csv = paths_for(options.table)
-    from ..files import make_folder
+    from ..files import lstat_or_none, make_folder, remove_folders
 
-    make_folder(table.parent, f"--out {table}")
-    with lock_for(table):  # a second sweep into this table meanwhile exits 2 naming this one's PID
-        return _run_locked(plan, options, stream, table, journal_path, csv)
+    made = make_folder(table.parent, f"--out {table}")
+    try:
+        with lock_for(table):  # a second sweep into this table meanwhile exits 2 naming this one's PID
+            return _run_locked(plan, options, stream, table, journal_path, csv)
+    finally:
+        try:
+            nothing = lstat_or_none(journal_path) is None and lstat_or_none(table) is None
+        except OSError:  # a name too long: nothing could be written
+            nothing = True
+        if nothing:
+            remove_folders(made)  # nothing written: the folders made for it go again
 
 
 def _run_locked(plan, options, stream, table, journal_path, csv):

@@ -15,6 +15,14 @@ Each case in ``CASES`` is a dict:
   256 KiB file system: the CSV does not fit), ``"file-size-limit"`` (RLIMIT_FSIZE of 512 KiB: writing the
   CSV fails as on a full disk).  A runner that cannot create it skips the case.
 
+* ``setup`` also: ``"full-disk-filled"`` (``full`` a 256 KiB file system with ~8 KiB left, after the case's
+  ``full_files`` were written on it), ``"concurrent-run"`` (a first ``comanip run --out out`` holds its
+  lock while the case runs; ``{first_pid}`` in ``words`` is its PID);
+* ``devices`` (optional): {relative path: (major, minor)} character devices made there (root only);
+  ``planted_links``: {prefix: n} links ``<prefix><pid>`` -> ``../victim.txt`` for the next n process IDs (where
+  a predictable temporary name would be); ``notes``: prefixes of progress lines allowed on stderr before the
+  one error line (the sweep's); ``outputs``: more folders the command may write into.
+
 Every runner also asserts, for every case: exactly one line on stderr, no traceback, every file that was
 in the working folder before (the user's) still there and unchanged, nothing in the working folder but the
 case's own files and ``out``, no temporary file or folder left (TMPDIR is the runner's own), and no
@@ -195,8 +203,111 @@ CASES = [
     _case("unknown-option", ["run", "--frobnicate", "1", "--out", "out"], ["unrecognized arguments: --frobnicate"]),
 ]
 
+# ------------------------------------------------------------------ one safe writer (issue 31, items 1-5 and 11)
+_SPEC = 'stop_time = 0.01\n[[axis]]\nname = "Plant.m_final"\nvalues = [5.0, 10.0]\n'
+_SWEEP_NOTES = ("sweep: ",)
+
+
+def _sweep(*args):
+    return ["sweep", "s.toml", "--in-process", "--workers", "1", "--no-progress", *args]
+
+
+def _record(files):
+    """A previous comanip run's metrics.json listing ``files`` {name: text} with their size and SHA-256."""
+    import hashlib
+    import json
+
+    records = [{"name": n, "size": len(t.encode()), "sha256": hashlib.sha256(t.encode()).hexdigest()}
+               for n, t in files.items()]
+    return json.dumps({"es": {"status": "complete"}, "provenance": {"run_id": "ab" * 16, "status": "complete",
+                                                                   "comanip": {"version": "0.1.0"}, "files": records}})
+
+
+_PREVIOUS = {"es.csv": '"time"\n0.0\n'}
+_SAFE = [
+    # item 1: a second run into a folder another run is writing
+    _case("run-into-a-folder-another-run-writes", _run(*SHORT), ["--out out", "another comanip (PID {first_pid})"],
+          absent=[], setup="concurrent-run"),
+    # item 2: links at the names a predictable temporary had; the journal's name a dangling link
+    _case("sweep-journal-a-dangling-link", _sweep("--out", "out/t.parquet"),
+          ["out/t.partial.jsonl", "a symbolic link"], absent=["out/t.parquet"],
+          files={"s.toml": _SPEC}, links={"out/t.partial.jsonl": "../outside.jsonl"}),
+    _case("sweep-table-a-link-outside", _sweep("--out", "out/t.parquet", "--overwrite"),
+          ["out/t.parquet", "a symbolic link"], absent=[], files={"s.toml": _SPEC, "victim.txt": "mine"},
+          links={"out/t.parquet": "../victim.txt"}),
+    # item 3: devices and FIFOs are never replaced
+    _case("ssp-pack-onto-dev-full", ["ssp", "pack", "--out", "/dev/full"], ["/dev/full", "a character device"],
+          absent=[]),
+    _case("ssp-pack-onto-a-fifo", ["ssp", "pack", "--out", "out/x.ssp"], ["out/x.ssp", "a FIFO"], absent=[],
+          fifos=["out/x.ssp"]),
+    _case("ssp-repack-onto-dev-full", ["ssp", "repack", "unpacked", "--out", "/dev/full"],
+          ["/dev/full", "a character device"], absent=[],
+          files={"unpacked/SystemStructure.ssd": _ssd('<ssd:DefaultExperiment startTime="0" stopTime="1"/>')}),
+    _case("target-write-dcpx-onto-dev-full", ["target", "--dcp", "--write-dcpx", "/dev/full"],
+          ["/dev/full", "a character device"], absent=[]),
+    _case("target-write-dcpx-over-the-users-file", ["target", "--dcp", "--write-dcpx", "notes.xml"],
+          ["notes.xml", "not a dcpx file comanip wrote"], absent=[], files={"notes.xml": "<mine/>"}),
+    _case("sweep-overwrite-onto-a-fifo", _sweep("--out", "out/t.parquet", "--overwrite"), ["out/t.parquet", "a FIFO"],
+          absent=[], files={"s.toml": _SPEC}, fifos=["out/t.parquet"]),
+    _case("sweep-overwrite-onto-a-device", _sweep("--out", "out/t.parquet", "--overwrite"),
+          ["out/t.parquet", "a character device"], absent=[], files={"s.toml": _SPEC},
+          devices={"out/t.parquet": (1, 7)}),
+    _case("sweep-csv-onto-a-device", _sweep("--out", "out/t.parquet", "--csv"), ["out/t.csv", "a character device"],
+          absent=["out/t.parquet"], files={"s.toml": _SPEC}, devices={"out/t.csv": (1, 7)}),
+    _case("sweep-plot-figure-a-fifo", ["sweep", "plot", "t.partial.jsonl", "--metric", "amplification_x", "--figure",
+                                       "fig.png"],
+          ["fig.png", "a FIFO"], absent=[], fifos=["fig.png"],
+          files={"t.partial.jsonl": '{"comanip_sweep": 1, "axes": ["Plant.m_final"], "inputs": ["Plant.m_final"], '
+                                    '"points": 1}\n{"point": 0, "status": "ok", "Plant.m_final": 5.0, '
+                                    '"amplification_x": 3.0}\n'}),
+    # item 4: the user's files beside a table
+    _case("sweep-csv-beside-the-users-csv", _sweep("--out", "out/mine.parquet", "--csv"),
+          ["out/mine.csv", "not the CSV of the comanip table"], absent=["out/mine.parquet"],
+          files={"s.toml": _SPEC, "out/mine.csv": "my own table"}),
+    _case("sweep-overwrite-a-thesis", _sweep("--out", "out/thesis.parquet", "--overwrite"),
+          ["out/thesis.parquet", "not a comanip sweep table"], absent=[],
+          files={"s.toml": _SPEC, "out/thesis.parquet": "years of work", "out/thesis.csv": "and its data"}),
+    # item 5: OS errors in the sweep and the run: one line, no traceback
+    _case("sweep-read-only-folder", _sweep("--out", "ro/out/t.parquet"), ["--out ro/out/t.parquet", "cannot"],
+          absent=["ro/out"], setup="readonly-out", files={"s.toml": _SPEC}),
+    _case("sweep-out-below-a-file", _sweep("--out", "s.toml/t.parquet"), ["s.toml is a file, not a folder"],
+          absent=[], files={"s.toml": _SPEC}),
+    _case("sweep-out-below-a-link-loop", _sweep("--out", "loop/t.parquet"), ["loop", "leads nowhere"], absent=[],
+          files={"s.toml": _SPEC}, links={"loop": "loop"}),
+    _case("sweep-out-a-300-character-name", _sweep("--out", "out/" + "y" * 300 + ".parquet"),
+          ["File name too long"], absent=["out"], files={"s.toml": _SPEC}),
+    _case("sweep-out-1000-nested-folders", _sweep("--out", "out/" + "n/" * 1000 + "t.parquet"),
+          ["--out out/n/n/"], absent=["out/n"], files={"s.toml": _SPEC}),
+    _case("sweep-journal-a-folder", _sweep("--out", "out/t.parquet"), ["out/t.partial.jsonl", "a folder"],
+          absent=["out/t.parquet"], files={"s.toml": _SPEC, "out/t.partial.jsonl/keep": ""}),
+    _case("sweep-table-a-folder", _sweep("--out", "out/t.parquet"), ["out/t.parquet", "a folder"], absent=[],
+          files={"s.toml": _SPEC, "out/t.parquet/keep": ""}),
+    _case("sweep-full-disk", _sweep("--out", "full/out/t.parquet"), ["full/out/t.parquet", "No space left"],
+          absent=["full/out/t.parquet"], setup="full-disk-filled", files={"s.toml": _SPEC}, notes=_SWEEP_NOTES),
+    _case("run-out-of-4000-characters", _run(*SHORT[:-1], "out/" + "a/" * 2000), ["--out out/a/a/", "cannot"],
+          absent=["out"]),
+    _case("run-output-file-of-246-characters", _run("--mode", "es", "--stop-time", "0.01", "--no-plots",
+                                                    "--output-file", "out/" + "x" * 246 + ".csv"),
+          ["File name too long"], absent=["out"]),
+    # item 11: a full disk keeps the previous complete results; a build on a full disk leaves no temporary
+    _case("full-disk-run-keeps-the-previous-results", _run("--mode", "es", "--stop-time", "0.3", "--no-plots",
+                                                           "--out", "full/out"),
+          ["full/out/", "No space left on device"], absent=[], setup="full-disk-filled",
+          full_files={"full/out/es.csv": _PREVIOUS["es.csv"], "full/out/metrics.json": _record(_PREVIOUS)}),
+    _case("build-onto-a-full-disk", ["build", "--out", "full/fmus", "--force"], ["No space left on device"],
+          absent=[], setup="full-disk-filled", outputs=["full"]),
+]
+for _c in _SAFE:
+    _c.setdefault("notes", _SWEEP_NOTES if _c["argv"][0] == "sweep" else ())
+CASES += _SAFE
+
 # runs that must succeed and keep every file of the user's in their folder (issue 24, item 2)
 KEEPS = [
+    # issue 31, item 2: links planted where a predictable temporary name would be (the next PIDs) stay links, and
+    # the file outside the folder they point at is untouched
+    _case("run-beside-links-at-old-temporary-names", _run(*SHORT), ["es: out/es.csv"], status=0, absent=[],
+          files={"victim.txt": "outside the folder", "out/es.csv.tmp-1": "the user's"},
+          planted_links={"out/es.csv.tmp-": 300, "out/metrics.json.tmp-": 300}),
     _case("output-file-beside-the-users-files", ["run", "--mode", "es", "--stop-time", "0.01", "--no-plots",
                                                  "--output-file", "out/my.csv"], ["es: out/my.csv"], status=0,
           absent=[], files={"out/baseline.csv": "mine", "out/run.csv": "mine", "out/fig7_displacement.png": "mine",

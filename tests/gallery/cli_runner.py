@@ -10,9 +10,11 @@ import json
 import os
 import resource
 import shutil
+import signal
 import stat
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest  # noqa: F401 - skips in _condition
@@ -27,7 +29,7 @@ def _mount(*args):
 
 
 @contextlib.contextmanager
-def _condition(setup, work):
+def _condition(setup, work, case):
     """Create a case's special condition in ``work``; yields the preexec function for the child (or None)."""
     if setup is None:
         yield None
@@ -56,6 +58,39 @@ def _condition(setup, work):
             yield None
         finally:
             _mount_off(full)
+    elif setup == "full-disk-filled":  # a 256 KiB file system with ~8 KiB left, the case's full_files on it
+        full = work / "full"
+        full.mkdir()
+        if shutil.which("mount") is None or not _mount("-t", "tmpfs", "-o", "size=256k", "tmpfs", str(full)):
+            pytest.skip("cannot mount a small tmpfs here (needs root): a full disk cannot be made")
+        try:
+            for rel, content in case.get("full_files", {}).items():
+                (work / rel).parent.mkdir(parents=True, exist_ok=True)
+                (work / rel).write_bytes(content if isinstance(content, bytes) else content.encode())
+            free = shutil.disk_usage(full).free
+            (full / "filler").write_bytes(b"\0" * max(free - 8 * 1024, 0))
+            yield None
+        finally:
+            _mount_off(full)
+    elif setup == "concurrent-run":  # a first `comanip run` into out, holding its lock while the case runs
+        (work.parent / "tmp-first").mkdir()
+        env = dict(os.environ, TMPDIR=str(work.parent / "tmp-first"))
+        first = subprocess.Popen([*COMANIP, "run", "--mode", "es", "--stop-time", "60", "--no-plots", "--out", "out"],
+                                 cwd=work, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 stdin=subprocess.DEVNULL)
+        try:
+            deadline = time.monotonic() + 120
+            while not (work / "out" / ".comanip.lock").exists() or not (work / "out" / ".comanip.lock").read_text():
+                assert first.poll() is None and time.monotonic() < deadline, "the first run never locked out"
+                time.sleep(0.1)
+            case["first_pid"] = first.pid
+            yield None
+        finally:
+            first.send_signal(signal.SIGINT)
+            first.wait(timeout=120)
+            for p in (work / "out").iterdir():  # the first run's own results: not the case's to judge
+                p.unlink()
+            (work / "out").rmdir()
     elif setup == "file-size-limit":
         def limit():
             resource.setrlimit(resource.RLIMIT_FSIZE, (512 * 1024, 512 * 1024))  # Python ignores SIGXFSZ: EFBIG
@@ -109,9 +144,21 @@ def run_case(case, tmp_path):
     for rel in case.get("fifos", ()):
         (work / rel).parent.mkdir(parents=True, exist_ok=True)
         os.mkfifo(work / rel)
+    for rel, (major, minor) in case.get("devices", {}).items():  # character devices (root only)
+        (work / rel).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.mknod(work / rel, 0o666 | stat.S_IFCHR, os.makedev(major, minor))
+        except PermissionError:
+            pytest.skip("cannot make a device node here (needs root)")
+    for rel, count in case.get("planted_links", {}).items():  # links at the names a predictable temporary had
+        last = int(Path("/proc/sys/kernel/ns_last_pid").read_text()) if Path("/proc/sys/kernel/ns_last_pid").exists() \
+            else 1000
+        (work / rel).parent.mkdir(parents=True, exist_ok=True)
+        for pid in range(last + 1, last + 1 + count):
+            os.symlink("../victim.txt", work / f"{rel}{pid}")
     env = dict(os.environ, TMPDIR=str(tmp),
                PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH")) if p))
-    with _condition(case.get("setup"), work) as preexec:
+    with _condition(case.get("setup"), work, case) as preexec:
         before, kept = _tree(work), _contents(work)
         proc = subprocess.run([*COMANIP, *case["argv"]], cwd=work, env=env, capture_output=True, text=True,
                               timeout=300, preexec_fn=preexec, stdin=subprocess.DEVNULL)
@@ -130,13 +177,16 @@ def run_case(case, tmp_path):
         for word in case["words"]:
             assert word in proc.stdout, (word, proc.stdout)
     else:
+        notes = tuple(case.get("notes", ()))  # progress lines a command prints before its error (the sweep's)
+        lines = [line for line in lines if not (notes and line.startswith(notes))]
         assert len(lines) == 1, err
         for word in case["words"]:
+            word = word.format(first_pid=case.get("first_pid"))
             assert word in lines[0], (word, lines[0])
     # every file that was there before (the user's, all of them) is still there, unchanged
     changed = sorted(rel for rel, what in kept.items() if now.get(rel) != what)
     assert not changed, f"deleted or changed: {changed}"
-    stray = sorted(p for p in after - before if not _under(p, OUTPUT_ROOTS))
+    stray = sorted(p for p in after - before if not _under(p, OUTPUT_ROOTS + tuple(case.get("outputs", ()))))
     assert not stray, f"written outside the output folder: {stray}"
     assert not list(tmp.iterdir()), f"left in TMPDIR: {sorted(p.name for p in tmp.iterdir())}"
     if case["status"] != 0:
