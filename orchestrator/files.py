@@ -350,7 +350,7 @@ class Lock:
                 raise WriteRefused(f"{self.path}: exists and is not comanip's lock file (a PID): comanip does not "
                                    "replace it; move it")
             os.ftruncate(fd, 0)
-            os.write(fd, f"{os.getpid()}\n".encode())
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)  # at the start: the PID check above moved the offset
             self.fd = fd
             return self
         raise Busy(f"{self.what}: its lock file {self.path} keeps changing: another comanip is writing there")

@@ -201,3 +201,162 @@ def test_check_and_create_refuse_what_cannot_hold_results(tmp_path):
             OutputFolder(tmp_path / name).check()
         with pytest.raises(UserError, match=f"{name}: a symbolic link that leads nowhere"):
             OutputFolder(tmp_path / name / "below").check()
+
+
+# ------------------------------------------------------------------ the one writer (orchestrator/files.py)
+
+@pytest.mark.parametrize("make, kind", [
+    (lambda p: os.symlink("elsewhere", p), "a symbolic link"),
+    (lambda p: p.mkdir(), "a folder"),
+    (lambda p: os.mkfifo(p), "a FIFO"),
+])
+def test_a_target_that_is_not_a_regular_file_is_never_replaced(tmp_path, make, kind):
+    from comanip.orchestrator.files import WriteRefused
+
+    target = tmp_path / "t.csv"
+    make(target)
+    with pytest.raises(WriteRefused, match=f"t.csv: is {kind}: comanip replaces only regular files"):
+        write_atomic(target, "x", replace=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]  # no temporary left
+
+
+def test_a_device_is_never_replaced():
+    from comanip.orchestrator.files import WriteRefused
+
+    with pytest.raises(WriteRefused, match="/dev/full: is a character device"):
+        write_atomic("/dev/full", "x", replace=True)
+
+
+def test_a_regular_file_is_replaced_only_if_provable_or_forced(tmp_path):
+    from comanip.orchestrator.files import WriteRefused
+
+    target = tmp_path / "mine.csv"
+    target.write_text("the user's")
+    with pytest.raises(WriteRefused, match="mine.csv: exists and is not a comanip table: comanip does not replace"):
+        write_atomic(target, "x", replace=False, why="a comanip table")
+    assert target.read_text() == "the user's"
+    write_atomic(target, "ours", replace=False, provable=lambda p: p.read_text() == "the user's")
+    assert target.read_text() == "ours"
+    write_atomic(target, "forced", replace=True)
+    assert target.read_text() == "forced"
+
+
+def test_a_temporary_name_taken_by_a_planted_link_is_skipped_never_followed(tmp_path, monkeypatch):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("outside")
+    folder = tmp_path / "out"
+    folder.mkdir()
+    tokens = iter(["0" * 16, "1" * 16])
+    monkeypatch.setattr("comanip.orchestrator.files.secrets.token_hex", lambda n: next(tokens))
+    planted = folder / f".es.csv.{'0' * 16}.comanip-tmp"
+    os.symlink(victim, planted)  # where the first temporary would go
+    write_atomic(folder / "es.csv", "results")
+    assert victim.read_text() == "outside" and os.readlink(planted) == str(victim)
+    assert (folder / "es.csv").read_text() == "results" and not (folder / "es.csv").is_symlink()
+    assert sorted(p.name for p in folder.iterdir()) == [planted.name, "es.csv"]
+
+
+def test_temporary_names_are_unpredictable_and_beside_the_target(tmp_path):
+    seen = []
+
+    def spy(f):
+        seen.extend(p.name for p in tmp_path.iterdir() if p.name != "a.csv")
+        f.write(b"x")
+
+    for _ in range(3):
+        write_atomic(tmp_path / "a.csv", spy)
+    assert len(set(seen)) == 3 and all(n.startswith(".a.csv.") and n.endswith(".comanip-tmp") for n in seen)
+    assert not any(str(os.getpid()) in n for n in seen)  # not the PID: nothing another process can predict
+    assert [p.name for p in tmp_path.iterdir()] == ["a.csv"]
+
+
+def test_a_lock_file_of_the_users_is_not_taken(tmp_path):
+    from comanip.orchestrator.files import LOCK_NAME, Lock, WriteRefused
+
+    (tmp_path / LOCK_NAME).write_text("my notes")
+    with pytest.raises(WriteRefused, match="not comanip's lock file"):
+        Lock(tmp_path / LOCK_NAME).acquire()
+    assert (tmp_path / LOCK_NAME).read_text() == "my notes"
+    os.symlink("/dev/null", tmp_path / "link.lock")
+    with pytest.raises(WriteRefused, match="is a symbolic link"):
+        Lock(tmp_path / "link.lock").acquire()
+
+
+def test_a_lock_left_by_a_killed_process_is_taken_over(tmp_path):
+    from comanip.orchestrator.files import Lock
+
+    (tmp_path / ".t.lock").write_text("999999\n")  # its holder is gone: the kernel released its flock
+    with Lock(tmp_path / ".t.lock") as lock:
+        assert (tmp_path / ".t.lock").read_text() == f"{os.getpid()}\n" and lock.fd is not None
+    assert not (tmp_path / ".t.lock").exists()
+
+
+def test_appending_never_goes_through_a_link(tmp_path):
+    from comanip.orchestrator.files import WriteRefused, open_append
+
+    (tmp_path / "victim").write_text("outside")
+    os.symlink(tmp_path / "victim", tmp_path / "j.jsonl")
+    with pytest.raises(WriteRefused, match="is a symbolic link"):
+        open_append(tmp_path / "j.jsonl")
+    with pytest.raises(WriteRefused, match="is a symbolic link"):
+        open_append(tmp_path / "j.jsonl", header=b"{}\n")
+    assert (tmp_path / "victim").read_text() == "outside"
+
+
+@pytest.mark.parametrize("exc, status", [
+    (OSError(errno.ENOSPC, "No space left on device", "t.parquet"), 2),
+    (OSError(errno.EROFS, "Read-only file system", "ro/x"), 2),
+    (RecursionError("maximum recursion depth exceeded"), 2),
+    (UserError("--out x: bad"), 2),
+    (KeyboardInterrupt(), 130),
+    (RuntimeError("a bug"), None),
+])
+def test_one_exit_status_mapping(exc, status):
+    from comanip.command import error_text, exit_status
+
+    assert exit_status(exc) == status
+    if isinstance(exc, OSError):
+        assert error_text(exc) == f"{exc.filename}: {exc.strerror}"
+
+
+def test_comanip_error_is_the_base_of_every_error_comanip_raises_on_purpose():
+    import comanip
+    from comanip.command import exit_status
+    from comanip.controller.controller import ControllerFault
+    from comanip.controller.design.lmi import DesignInfeasible, SolverFailed
+    from comanip.hil_link.comanip_v1 import LinkError
+    from comanip.hil_link.comanip_v1 import Malformed as V1Malformed
+    from comanip.hil_link.dcp.dcpx import DcpxError
+    from comanip.hil_link.dcp.master import DcpError, DcpTimeout
+    from comanip.hil_link.dcp.pdu import Malformed, PduTooLarge
+    from comanip.orchestrator import errors, files
+    from comanip.orchestrator.cli.outputs import WriteFailed
+    from comanip.orchestrator.fmu_build import BuildError
+    from comanip.orchestrator.hil.dcp_target import DcpxWriteError
+    from comanip.orchestrator.sweep.plot import PlotError
+    from comanip.orchestrator.sweep.runner import SweepError
+    from comanip.orchestrator.sweep.spec import SpecError
+    from comanip.orchestrator.sweep.table import TableError
+    from comanip.orchestrator.system.archive import UnsafeArchive
+    from comanip.orchestrator.system.parameters import ParameterTypeError
+    from comanip.orchestrator.system.ssd import SSPError
+    from comanip.orchestrator.system.ssv import SpellingError, SSVError
+    from comanip.orchestrator.system.xmlsafe import NotRegularFile, UnsafeXML
+    from comanip.plant.errors import Error
+    from comanip.plant.integrator import PlantDiverged
+    from comanip.plant.validation import ParameterError, SingularJacobianError
+
+    assert comanip.Error is Error is errors.Error is errors.ComanipError
+    kinds = [errors.UserError, errors.SimulationError, files.WriteRefused, files.Busy, WriteFailed, BuildError,
+             PlotError, SweepError, SpecError, TableError, DcpxWriteError, UnsafeXML, NotRegularFile, SSPError,
+             ParameterTypeError, UnsafeArchive, SSVError, SpellingError, PlantDiverged, ParameterError,
+             SingularJacobianError, ControllerFault, SolverFailed, DesignInfeasible, V1Malformed, LinkError,
+             DcpError, DcpTimeout, Malformed, PduTooLarge, DcpxError]
+    assert len(set(kinds)) == 31
+    for kind in kinds:
+        assert issubclass(kind, Error), kind
+    # each is still the standard kind it was: code that caught that keeps working
+    assert issubclass(ParameterError, ValueError) and issubclass(PlantDiverged, ArithmeticError)
+    assert issubclass(DcpxWriteError, OSError) and issubclass(SweepError, RuntimeError)
+    assert exit_status(ParameterError("Plant.l1", -1.0, "> 0")) == 2 and exit_status(SweepError("no workers")) == 1
+    assert not issubclass(errors.Interrupted, Error)  # a stop is not an error: `except Exception` never takes it
