@@ -320,8 +320,6 @@ def test_one_exit_status_mapping(exc, status):
 
 
 def test_comanip_error_is_the_base_of_every_error_comanip_raises_on_purpose():
-    import comanip
-    from comanip.command import exit_status
     from comanip.controller.controller import ControllerFault
     from comanip.controller.design.lmi import DesignInfeasible, SolverFailed
     from comanip.hil_link.comanip_v1 import LinkError
@@ -345,6 +343,9 @@ def test_comanip_error_is_the_base_of_every_error_comanip_raises_on_purpose():
     from comanip.plant.errors import Error
     from comanip.plant.integrator import PlantDiverged
     from comanip.plant.validation import ParameterError, SingularJacobianError
+
+    import comanip
+    from comanip.command import exit_status
 
     assert comanip.Error is Error is errors.Error is errors.ComanipError
     kinds = [errors.UserError, errors.SimulationError, files.WriteRefused, files.Busy, WriteFailed, BuildError,
