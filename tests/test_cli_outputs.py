@@ -361,3 +361,25 @@ def test_comanip_error_is_the_base_of_every_error_comanip_raises_on_purpose():
     assert issubclass(DcpxWriteError, OSError) and issubclass(SweepError, RuntimeError)
     assert exit_status(ParameterError("Plant.l1", -1.0, "> 0")) == 2 and exit_status(SweepError("no workers")) == 1
     assert not issubclass(errors.Interrupted, Error)  # a stop is not an error: `except Exception` never takes it
+
+
+def test_a_table_replaces_only_its_own_csv(tmp_path):
+    pytest.importorskip("pyarrow")
+    from comanip.orchestrator.files import WriteRefused
+    from comanip.orchestrator.sweep.table import csv_of_table, is_table, write_table
+
+    rows = [{"point": 0, "status": "ok", "x": 1.0}]
+    meta = {"fingerprint": "f", "axes": ["x"], "inputs": ["x"]}
+    table, csv = tmp_path / "t.parquet", tmp_path / "t.csv"
+    write_table(table, rows, meta, csv=csv)
+    assert is_table(table) and csv_of_table(table, csv)  # the table lists its CSV: size and SHA-256
+    csv.write_text("the user's edit")
+    assert not csv_of_table(table, csv)
+    with pytest.raises(WriteRefused, match="t.csv: exists and is not the CSV of a comanip table"):
+        write_table(table, rows, meta, csv=csv, replace_csv=csv_of_table(table, csv))
+    assert csv.read_text() == "the user's edit"
+    (tmp_path / "thesis.parquet").write_text("years of work")
+    with pytest.raises(WriteRefused, match="thesis.parquet: exists and is not a comanip sweep table"):
+        write_table(tmp_path / "thesis.parquet", rows, meta)
+    assert (tmp_path / "thesis.parquet").read_text() == "years of work"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.parquet", "thesis.parquet"]
