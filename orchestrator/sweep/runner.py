@@ -39,8 +39,6 @@ from .table import (
     TableError,
     csv_of_table,
     flatten_row,
-    is_journal,
-    is_table,
     lock_for,
     paths_for,
     read_journal,
@@ -213,8 +211,16 @@ def _check_targets(options):
     from .. import files
 
     table, journal, csv = paths_for(options.table)
-    files.check_target(table, provable=is_table, why="a comanip sweep table")
-    files.check_target(journal, provable=is_journal, why="a comanip sweep journal")
+    files.check_target(table, replace=True)  # its kind: what is in it is read below (--overwrite) or by _existing
+    files.check_target(journal, replace=True)
+    if options.overwrite:  # starts again, but never over a file that is not a comanip table or journal
+        for path, read in ((table, read_table), (journal, read_journal)):
+            if files.lstat_or_none(path) is not None:
+                try:
+                    read(path)
+                except TableError as exc:
+                    raise files.WriteRefused(f"{exc}: comanip does not replace it, even with --overwrite; move it "
+                                             "or give another --out") from None
     own_csv = csv_of_table(table, csv)
     if options.csv:
         files.check_target(csv, provable=lambda p: own_csv, why="the CSV of the comanip table beside it")

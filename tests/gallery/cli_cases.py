@@ -265,7 +265,7 @@ _SAFE = [
           ["out/mine.csv", "not the CSV of the comanip table"], absent=["out/mine.parquet"],
           files={"s.toml": _SPEC, "out/mine.csv": "my own table"}),
     _case("sweep-overwrite-a-thesis", _sweep("--out", "out/thesis.parquet", "--overwrite"),
-          ["out/thesis.parquet", "not a comanip sweep table"], absent=[],
+          ["out/thesis.parquet", "not a readable Parquet table", "comanip does not replace it"], absent=[],
           files={"s.toml": _SPEC, "out/thesis.parquet": "years of work", "out/thesis.csv": "and its data"}),
     # item 5: OS errors in the sweep and the run: one line, no traceback
     _case("sweep-read-only-folder", _sweep("--out", "ro/out/t.parquet"), ["--out ro/out/t.parquet", "cannot"],
