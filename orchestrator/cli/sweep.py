@@ -112,6 +112,10 @@ def _sweep(args):
 
         journal = paths_for(table)[1]
         signum = getattr(exc, "signum", 2)
+        if not journal.exists():  # stopped before any point finished: the journal of no point was removed
+            print(f"comanip sweep: interrupted by {'SIGTERM' if signum == 15 else 'SIGINT'} before any point "
+                  "finished (nothing written)", file=sys.stderr)
+            return 128 + signum
         print(f"comanip sweep: interrupted by {'SIGTERM' if signum == 15 else 'SIGINT'}; the points finished so far "
               f"are in {journal}: 'comanip sweep {args.spec} --resume"
               + (f" --out {table}" if args.out else "") + "' computes the rest", file=sys.stderr)

@@ -300,8 +300,8 @@ def _run_locked(plan, options, stream, table, journal_path, csv):
     header = {k: plan.meta[k] for k in ("fingerprint", "spec_path", "system", "points", "axes", "inputs", "units",
                                         "settings")}
     if todo:
-        journal = Journal(journal_path, header, new=options.overwrite or files_lstat(journal_path) is None,
-                          replace=options.overwrite)
+        new = options.overwrite or files_lstat(journal_path) is None
+        journal = Journal(journal_path, header, new=new, replace=options.overwrite)
         done_before = len(plan.tasks) - len(todo)
         print(f"sweep: {len(plan.tasks)} points, {len(todo)} to compute"
               + (f" ({done_before} already in the table)" if done_before else "")
@@ -315,8 +315,12 @@ def _run_locked(plan, options, stream, table, journal_path, csv):
 
         try:
             summary.update(execute(plan, todo, options, on_row, stream))
-        finally:
+        except BaseException:
             journal.close()
+            if new and not summary["computed"]:  # a journal of no point (no cluster, stopped at once) goes again,
+                remove_if_regular(journal_path)  # so that the next try needs no --resume (issue 31, item 11)
+            raise
+        journal.close()
     start_cols = ["point"] + plan.input_columns
     write_table(table, list(rows.values()), plan.meta, first=start_cols, csv=csv if options.csv else None,
                 replace_csv=own_csv)
