@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, arm_constants, check_regular
+from ..plant.errors import Error
 from ..plant.faults import FAULT_DIVERGED, FAULT_INPUT
 from ..plant.validation import (
     ParameterError,
@@ -64,7 +65,7 @@ MAX_DELAY_STEPS = 4  # the largest host delay the controller can be told (the de
 ESTIMATE_BOUND_FACTOR = 10.0  # |F_hat| beyond this many times F_H_max is a fault
 
 
-class ControllerFault(ArithmeticError):
+class ControllerFault(Error, ArithmeticError):
     """A step that cannot produce a valid output: a result out of its bounds (``fault`` diverged), a NaN input."""
 
     def __init__(self, message, fault=FAULT_DIVERGED):

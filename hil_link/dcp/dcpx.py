@@ -19,6 +19,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ...plant.errors import Error
 from .constants import DataType
 from .values import check_value
 
@@ -35,7 +36,7 @@ _UUID = re.compile(r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4
 _UINTS = (DataType.uint8, DataType.uint16, DataType.uint32, DataType.uint64)
 
 
-class DcpxError(ValueError):
+class DcpxError(Error, ValueError):
     """A slave description that cannot be read or does not pass the checks; the message names the file."""
 
 

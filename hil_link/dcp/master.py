@@ -29,6 +29,7 @@ import select
 import socket
 import time
 
+from ...plant.errors import Error as ComanipError
 from . import pdu as P
 from .constants import MAX_PDU, Error, OpMode, PduType, Scope, State, TransportProtocol
 from .values import PayloadCodec, check_value, count_of
@@ -50,7 +51,7 @@ MASTER_DROP_REASONS = P.DROP_REASONS + (
 )
 
 
-class DcpError(RuntimeError):
+class DcpError(ComanipError, RuntimeError):
     """The slave refused a request, failed, or the master was used out of order."""
 
 

@@ -28,6 +28,7 @@ from comanip.hil_link.comanip_v1 import start_time_problem
 from comanip.hil_link.dcp import dcpx
 from comanip.hil_link.dcp.constants import OpMode, State
 from comanip.hil_link.dcp.slave import Slave
+from comanip.plant.errors import Error
 
 from ..files import write_atomic
 from .target import _peer_text, _raise_stop, _Stop, parameter_summary
@@ -35,7 +36,7 @@ from .target import _peer_text, _raise_stop, _Stop, parameter_summary
 __all__ = ["ControllerSlave", "run_dcp_target", "DcpxWriteError", "DEFAULT_MASTER_TIMEOUT_S", "MAX_MASTER_TIMEOUT_S"]
 
 
-class DcpxWriteError(OSError):
+class DcpxWriteError(Error, OSError):
     """The dcpx file could not be written (``--write-dcpx``)."""
 
 _OUTPUTS = tuple(CONTROLLER_OUTPUTS)
@@ -186,6 +187,8 @@ def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.00
         out.write(text + "\n")
         out.flush()
 
+    if write_dcpx is not None:
+        check_dcpx_target(write_dcpx)  # before anything is bound or said: a device, FIFO, link, file of the user's
     target = ControllerSlave(values, host, port, log=say, spin_s=spin_s, master_timeout_s=master_timeout_s)
     previous = {sig: signal.signal(sig, _raise_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     reason = None
@@ -221,9 +224,26 @@ def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.00
     return 0
 
 
+DCPX_MARK = b'generationTool="comanip"'  # what every dcpx file comanip writes says in its root element
+
+
+def is_comanip_dcpx(path):
+    """True if ``path`` is a regular file holding a DCP slave description comanip wrote."""
+    from ..files import has_marker
+
+    return has_marker(path, DCPX_MARK, where="head", size=4096)
+
+
+def check_dcpx_target(path):
+    """Refuse (files.WriteRefused, exit 2) a --write-dcpx path comanip would not replace, before the target starts."""
+    from ..files import check_target
+
+    check_target(path, provable=is_comanip_dcpx, why="a dcpx file comanip wrote")
+
+
 def _write(path, description):
     text = dcpx.to_xml(description).decode("utf-8")
-    try:
-        write_atomic(path, text)
+    try:  # never over a device, FIFO, link or a file of the user's: only over a dcpx file comanip wrote
+        write_atomic(path, text, replace=False, provable=is_comanip_dcpx, why="a dcpx file comanip wrote")
     except OSError as exc:
         raise DcpxWriteError(exc.errno, exc.strerror) from None

@@ -16,6 +16,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from comanip.plant.errors import Error
+
 from ..files import write_atomic
 from .names import escaped, normalisation_note
 from .ssv import SSC_NS, SSV_NS, SpellingError, SSVError, parse_real, read_ssv, ssv_values
@@ -52,7 +54,7 @@ FMU_TYPE = "application/x-fmu-sharedlibrary"
 VALUE_TYPES = ("Real", "Integer", "Boolean", "String")  # String: parameters only (the master connects no Strings)
 
 
-class SSPError(ValueError):
+class SSPError(Error, ValueError):
     """A malformed or unsupported system description; the message names the file and the place."""
 
 
