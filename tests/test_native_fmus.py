@@ -217,7 +217,8 @@ def _drive(hosts, model, seed, steps, fixed_step, start=0.0):
                 step = float(factors[i]) * H
                 statuses.append(host.call("doStep", t, step)[0])
                 t += step
-            rows.append(host.call("get", tuple(out_names))[1])
+            read = out_names + ["time"] if host.fmi == 3 else out_names  # FMI 3.0: the independent variable too
+            rows.append(host.call("get", tuple(read))[1])
         results.append((np.array(rows, dtype=np.float64), statuses, list(host.log())))
     return results
 
