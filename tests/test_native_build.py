@@ -446,3 +446,30 @@ def test_comanip_build_native_prints_each_fmu_and_each_platform(native_fmus):
         at = lines.index(f"current  {path}")
         platforms = [line.split()[0] for line in lines[at + 1:at + 1 + len(native_build.PLATFORMS)]]
         assert platforms == list(native_build.PLATFORMS)
+
+
+def test_fmpy_builds_the_source_code_fmu_and_it_runs_as_the_shipped_binary(native_fmus, tmp_path):
+    """A host that compiles source-code FMUs (fmpy's build_platform_binary: CMake, from SourceFiles / the
+    buildDescription) builds this machine's binary from sources/ alone; simulated by fmpy for 100 steps it gives
+    the outputs of the binary the FMU ships (x86_64 Linux: bit for bit, both without fused multiply-add)."""
+    import shutil
+
+    import fmpy
+    from fmpy.build import build_platform_binary
+
+    if shutil.which("cmake") is None:
+        unavailable("no cmake on PATH (Debian: cmake): fmpy builds source-code FMUs with it")
+    if native_build.host_platform() != "x86_64-linux":
+        pytest.skip("compared with the shipped binary on x86_64 Linux only")
+    fmi, paths = native_fmus
+    for name, path in paths.items():
+        shipped = _unzip(path, tmp_path / f"{name}-shipped")
+        rebuilt = _unzip(path, tmp_path / f"{name}-from-sources")
+        shutil.rmtree(rebuilt / "binaries")
+        build_platform_binary(str(rebuilt))
+        assert [p.name for p in (rebuilt / "binaries").rglob("*.so")] == [f"{name}.so"]
+        results = [fmpy.simulate_fmu(str(folder), stop_time=0.01, step_size=1e-4, output_interval=1e-4)
+                   for folder in (shipped, rebuilt)]
+        assert len(results[0]) == 101 and results[0].dtype.names == results[1].dtype.names
+        for column in results[0].dtype.names:
+            assert results[0][column].tobytes() == results[1][column].tobytes(), (name, column)
