@@ -650,3 +650,32 @@ def test_fmi2_the_status_queries_are_answered_as_pythonfmu_answers_them(twins, u
     else:
         assert log_p == [(status, words, "")]
         assert log_n == [(status, f"careless: {words}", "comanip.call")]
+
+
+def test_fmi3_null_arrays_and_a_wrong_number_of_values_are_refused(twins, unzipped):
+    """pythonfmu3 checks neither (it reads or writes past the host's array); the native FMU refuses both."""
+    from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
+
+    path = twins[3]["ComanipController"][1]
+    host = Host(path, unzipped[path], 3, "careless")
+    f = host.fmu
+    try:
+        for call in INIT3:
+            host.call(*call)
+        vrs = (fmi3ValueReference * 2)(host.vr("tau1"), host.vr("tau2"))
+        values = (fmi3Float64 * 2)(7.0, 7.0)
+        calls = [(f.fmi3GetFloat64, (f.component, vrs, 2, values, 1), "nValues = 1 for nValueReferences = 2"),
+                 (f.fmi3SetFloat64, (f.component, vrs, 2, values, 3), "nValues = 3 for nValueReferences = 2"),
+                 (f.fmi3GetFloat64, (f.component, None, 2, values, 2), "valueReferences[] is NULL for 2 variables"),
+                 (f.fmi3SetFloat64, (f.component, vrs, 2, None, 2), "values[] is NULL for 2 variables")]
+        for function, args, words in calls:
+            before = len(host.log())
+            with pytest.raises(FMICallException) as info:
+                function(*args)
+            assert info.value.status == ERROR
+            log = host.log()[before:]
+            assert len(log) == 1 and log[0][1].startswith("careless: ") and words in log[0][1], log
+            assert list(values) == [7.0, 7.0]  # nothing was read
+        assert host.call("get", ("tau1", "tau2"))[0] == OK
+    finally:
+        host.free()
