@@ -177,7 +177,7 @@ int cm_allowed(cm_instance *s, int mask, const char *fn)
         return 1;
     }
 #if CM_FMI_VERSION == 3
-    cm_refuse(s, CM_FAULT_CALL, "%s is not allowed in state %s (FMI 3.0 co-simulation state machine, section 4.3); "
+    cm_refuse(s, CM_FAULT_CALL, "%s is not allowed in state %s (FMI 3.0 co-simulation state machine); "
               "nothing was done", fn, cm_state_name(s->core.state));
 #else
     cm_refuse(s, CM_FAULT_CALL, "%s is not allowed in state %s (FMI 2.0 co-simulation state machine, section 4.2.4); "
