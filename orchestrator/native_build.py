@@ -21,7 +21,6 @@ hash matches is not rebuilt; a new FMU replaces the old one atomically.
 import hashlib
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -29,7 +28,6 @@ import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
 from xml.dom.minidom import parseString
 
@@ -47,13 +45,24 @@ from .fmu_build import (
     _package_files,
     fmi_dir,
 )
+from .native_platforms import (
+    CFLAGS,
+    PLATFORMS,
+    compile_binary,
+    fmi_headers,
+    host_platform,
+    universal_binary,
+    zig_version,
+)
+from .native_variables import VARIABLES_HEADER, c_double, variables_header
 
 __all__ = ["NATIVE_MODELS", "PLATFORMS", "VARIABLES_HEADER", "native_model_description", "variables_header",
-           "native_sources", "build_description", "build_native_fmu", "build_native_fmus", "native_fmu_paths",
-           "build_report", "native_dir", "universal_binary"]
+           "native_sources", "source_paths", "build_description", "build_native_fmu", "build_native_fmus",
+           "native_fmu_paths", "build_report", "native_dir", "content_hash", "BuildError",
+           # from native_platforms and native_variables, for the callers of this module
+           "CFLAGS", "c_double", "fmi_headers", "host_platform", "universal_binary", "zig_version"]
 
 NATIVE_MODELS = FMI3_MODELS  # the models that have a C twin: ComanipPlant, ComanipHuman, ComanipController
-VARIABLES_HEADER = "comanip_variables.h"
 
 # ---------------------------------------------------------------------------------------------------------------
 # 1. The modelDescription.xml: the pythonfmu FMU's, patched
@@ -212,121 +221,7 @@ def native_model_description(name, fmi=2, sources=None):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# 2. The variable table: comanip_variables.h (fmus/twin/twin.h documents it)
-
-_CAUSALITY = {"parameter": "CM_PARAMETER", "input": "CM_INPUT", "output": "CM_OUTPUT",
-              "independent": "CM_INDEPENDENT"}
-_VARIABILITY = {"fixed": "CM_FIXED", "tunable": "CM_TUNABLE", "discrete": "CM_DISCRETE",
-                "continuous": "CM_CONTINUOUS"}
-_REAL, _INTEGER = ("Real", "Float64"), ("Integer", "Int32")
-
-
-def c_double(x):
-    """A C99 literal of the double ``x``, exactly: a hex float (0x1.999999999999ap-4), HUGE_VAL for infinities."""
-    x = float(x)
-    if x != x:
-        raise BuildError("a NaN has no place in the variable table")
-    if x in (float("inf"), float("-inf")):
-        return "HUGE_VAL" if x > 0 else "-HUGE_VAL"
-    return x.hex()
-
-
-def _c_identifier(name):
-    ident = re.sub(r"\W", "_", name)
-    return ident if not ident[:1].isdigit() else "_" + ident
-
-
-def _c_string(text):
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def _variables(root):
-    """(name, vr, type, causality, variability, start, min, max) of every variable, in ModelVariables' order."""
-    fmi = 3 if root.get("fmiVersion", "").startswith("3") else 2
-    out = []
-    elements = root.find("ModelVariables")
-    for element in elements:
-        typed = element
-        if fmi == 2:
-            typed = next((c for c in element if c.tag in _REAL + _INTEGER + ("Boolean", "String", "Enumeration")),
-                         None)
-        kind = typed.tag if typed is not None else "?"
-        if kind not in _REAL + _INTEGER:
-            raise BuildError(f"variable {element.get('name')}: type {kind} is not in the C table (Real and "
-                             "Integer only)")
-        causality = element.get("causality", "local")
-        variability = element.get("variability", "continuous")
-        if causality not in _CAUSALITY or variability not in _VARIABILITY:
-            raise BuildError(f"variable {element.get('name')}: causality {causality} / variability {variability} "
-                             "is not in the C table")
-        out.append((element.get("name"), int(element.get("valueReference")), "real" if kind in _REAL else "int",
-                    causality, variability, typed.get("start"), typed.get("min"), typed.get("max")))
-    return out
-
-
-def variables_header(model_description_text):
-    """The C header ``comanip_variables.h`` of a modelDescription.xml's text, in the format ``fmus/twin/twin.h``
-    documents: the model identifier, the token, the FMI version, one ``cm_variable`` per variable in
-    ModelVariables' order (starts and ranges as exact doubles: C99 hex floats), the Real inputs and outputs."""
-    root = ET.fromstring(model_description_text.encode() if isinstance(model_description_text, str)
-                         else model_description_text)
-    fmi = 3 if root.get("fmiVersion", "").startswith("3") else 2
-    identifier = root.find("CoSimulation").get("modelIdentifier")
-    token = root.get("guid") if fmi == 2 else root.get("instantiationToken")
-    variables = _variables(root)
-    idents = [_c_identifier(v[0]) for v in variables]
-    if len(set(idents)) != len(idents):
-        raise BuildError(f"{identifier}: two variables have the same C name ({sorted(idents)})")
-    inputs = [i for i, v in enumerate(variables) if v[3] == "input" and v[2] == "real"]
-    outputs = [i for i, v in enumerate(variables) if v[3] == "output" and v[2] == "real"]
-    lines = [
-        f"/* {VARIABLES_HEADER}: the variable table of {identifier} (FMI {fmi}.0), generated by",
-        " * comanip's orchestrator/native_build.py from the modelDescription.xml (its pythonfmu FMU's);",
-        " * do not edit.  Format: fmus/twin/twin.h. */",
-        "#ifndef COMANIP_VARIABLES_H",
-        "#define COMANIP_VARIABLES_H",
-        "",
-        "#include <math.h>",
-        "",
-        '#include "twin.h"',
-        "",
-        f"#define CM_MODEL_IDENTIFIER {_c_string(identifier)}",
-        f"#define CM_INSTANTIATION_TOKEN {_c_string(token)}",
-        f"#define CM_FMI_VERSION {fmi}",
-        f"#define CM_N_VARIABLES {len(variables)}",
-        f"#define CM_N_INPUTS {len(inputs)}",
-        f"#define CM_N_OUTPUTS {len(outputs)}",
-        "",
-    ]
-    lines += [f"#define CM_VAR_{ident} {i}" for i, ident in enumerate(idents)]
-    lines += ["", "#if defined(__GNUC__)", "#define CM_TABLE_UNUSED __attribute__((unused))", "#else",
-              "#define CM_TABLE_UNUSED", "#endif", "",
-              "/* vr, name, type, causality, variability, start, start_int, has_min, has_max, min, max */",
-              "static const cm_variable CM_VARIABLES[CM_N_VARIABLES] CM_TABLE_UNUSED = {"]
-    for name, vr, kind, causality, variability, start, low, high in variables:
-        if kind == "real":
-            start_c, start_int, note = c_double(start or 0.0), "0", f" start {float(start or 0.0)!r}"
-        else:
-            start_c, start_int, note = "0.0", str(int(start or 0)), ""
-        fields = [f"{vr}u", _c_string(name), "CM_REAL" if kind == "real" else "CM_INTEGER", _CAUSALITY[causality],
-                  _VARIABILITY[variability], start_c, start_int, "1" if low is not None else "0",
-                  "1" if high is not None else "0", c_double(low) if low is not None else "0.0",
-                  c_double(high) if high is not None else "0.0"]
-        lines.append(f"    {{{', '.join(fields)}}}, /* {name}{note} */")
-    lines.append("};")
-    for label, indices, what in (("CM_INPUT_INDEX", inputs, "Real inputs"), ("CM_OUTPUT_INDEX", outputs,
-                                                                           "Real outputs")):
-        names = ", ".join(variables[i][0] for i in indices)
-        body = ", ".join(f"CM_VAR_{idents[i]}" for i in indices) or "-1"
-        size = f"CM_N_{label.split('_')[1]}S" if indices else "1"
-        lines += ["", f"/* the {what}, in the modelDescription's order: {names or 'none'} */",
-                  f"static const int {label}[{size}] CM_TABLE_UNUSED = {{{body}}};"]
-    lines += ["", "#endif", ""]
-    return "\n".join(lines)
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# 3. The sources
+# 2. The sources (the variable table: native_variables; the binaries: native_platforms)
 
 _FACE = {"ComanipPlant": "plant_face.c", "ComanipHuman": "human_face.c", "ComanipController": "controller_face.c"}
 _MODEL_C = {"ComanipPlant": ("plant",), "ComanipHuman": ("plant",), "ComanipController": ("plant", "controller")}
@@ -383,132 +278,6 @@ def build_description(name, file_names):
     return _pretty(root)
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# 4. The binaries: Zig's C compiler for every platform, or this machine's cc for its own
-
-@dataclass(frozen=True)
-class Platform:
-    """One platform a native FMU has a binary for."""
-
-    name: str  # the FMI 3.0 platform tuple, also this module's name for it: "x86_64-linux"
-    zig_target: str  # `zig cc -target`: glibc 2.17 for Linux (RHEL/CentOS 7 and everything newer)
-    fmi2_folder: str  # binaries/<folder> in an FMI 2.0 FMU
-    extension: str
-
-
-# FMI 2.0 folders.  FMI 2.0 names win64, linux64 and darwin64 only (by system and bitness: linux64 is x86-64 by
-# use).  For a platform 2.0 has no name for, FMI 2.0 exporters and importers use FMI 3.0's platform tuple (FMI 2.0.4
-# allows it, as we read it; the FMI 3.0 Reference FMUs' tooling and other importers look there): aarch64 Linux goes
-# into binaries/aarch64-linux.  fmpy (0.3.x) loads
-# FMI 2.0 binaries from binaries/<fmpy.platform>, and its fmpy.platform is "linux64"/"darwin64" on aarch64 too
-# (platform + "64"); so on an ARM Mac it loads binaries/darwin64, as every FMI 2.0 host there does: darwin64 holds
-# one universal ("fat") Mach-O with the x86_64 and the arm64 slice (as Apple's lipo makes it, written here:
-# universal_binary), which runs on both Macs.  fmpy on ARM Linux would look into linux64 and find the x86_64
-# binary: it needs the library path given (fmpy's FMU2Slave(libraryPath=...)); hosts that know FMI 2.0.4 use
-# aarch64-linux.
-PLATFORMS = {
-    p.name: p for p in (
-        Platform("x86_64-linux", "x86_64-linux-gnu.2.17", "linux64", ".so"),
-        Platform("aarch64-linux", "aarch64-linux-gnu.2.17", "aarch64-linux", ".so"),
-        Platform("x86_64-windows", "x86_64-windows-gnu", "win64", ".dll"),
-        Platform("x86_64-darwin", "x86_64-macos", "darwin64", ".dylib"),
-        Platform("aarch64-darwin", "aarch64-macos", "darwin64", ".dylib"),
-    )
-}
-# docs/native-twins.md, "Bit for bit": no fused multiply-add, no reassociation; only the fmi2*/fmi3* functions
-# exported (the FMI headers mark them; -fvisibility=hidden keeps the models' cm_* functions inside, so two FMUs in
-# one process never bind to each other's); stripped (-s)
-CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden")
-
-
-def fmi_headers():
-    """fmpy's copy of the FMI 2.0 and 3.0 headers (fmi2Functions.h, fmi3Functions.h, ...)."""
-    import fmpy
-
-    return Path(fmpy.__file__).parent / "c-code"
-
-
-def host_platform():
-    """This machine's platform (a key of PLATFORMS), or None."""
-    import platform
-
-    machine = platform.machine().lower()
-    arch = {"amd64": "x86_64", "x86_64": "x86_64", "aarch64": "aarch64", "arm64": "aarch64"}.get(machine)
-    system = ("linux" if sys.platform.startswith("linux") else "windows" if sys.platform == "win32"
-              else "darwin" if sys.platform == "darwin" else None)
-    name = f"{arch}-{system}"
-    return name if name in PLATFORMS else None
-
-
-def zig_version():
-    """The version of the ziglang package's Zig, or None if it is not installed (``pip install ziglang``)."""
-    try:
-        from importlib.metadata import PackageNotFoundError, version
-
-        return version("ziglang")
-    except PackageNotFoundError:
-        return None
-
-
-def compile_command(platform, sources_dir, output, zig=True):
-    """The compiler command that builds ``platform``'s binary from the FMU's ``sources_dir`` into ``output``: Zig's
-    C compiler for its target, or (``zig`` false) this machine's cc ($CC)."""
-    p = PLATFORMS[platform]
-    if zig:
-        cc = [sys.executable, "-m", "ziglang", "cc", "-target", p.zig_target]
-    else:
-        cc = [os.environ.get("CC", "cc")]
-    pic = [] if p.extension == ".dll" else ["-fPIC"]  # PE code is relocated, not position independent
-    files = sorted(str(f) for f in Path(sources_dir).glob("*.c"))
-    return [*cc, *CFLAGS, *pic, "-shared", "-s", f"-I{sources_dir}", f"-I{fmi_headers()}", "-o", str(output),
-            *files, "-lm"]
-
-
-def _compile(platform, sources_dir, workdir, zig):
-    out_dir = Path(workdir) / platform  # the Windows linker leaves an import library and a .pdb beside the DLL
-    out_dir.mkdir()
-    output = out_dir / f"binary{PLATFORMS[platform].extension}"
-    cmd = compile_command(platform, sources_dir, output, zig)
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out_dir)
-    except FileNotFoundError:
-        raise BuildError(f"no C compiler ({cmd[0]}) for the native FMU; install gcc or set CC, or pip install "
-                         "ziglang") from None
-    if proc.returncode != 0 or not output.is_file():
-        errors = [line for line in proc.stderr.splitlines() if "error" in line] or proc.stderr.strip().splitlines()
-        raise BuildError(f"compiling the native twin for {platform} ({' '.join(cmd[:6])} ...) failed: "
-                         f"{(errors or ['no output'])[0]}")
-    return output
-
-
-# Mach-O: the thin headers' magic and cpu type, and the universal header (<mach-o/fat.h>), all big-endian there
-_MH_MAGIC_64 = 0xFEEDFACF
-_FAT_MAGIC = 0xCAFEBABE
-_FAT_ALIGN = 14  # 2**14 = 16 KiB, arm64's page size (lipo's alignment for arm64; more than x86_64 needs)
-
-
-def universal_binary(thin_paths, output):
-    """Write the universal ("fat") Mach-O of the thin 64-bit Mach-O files ``thin_paths`` into ``output``."""
-    import struct
-
-    slices = [Path(p).read_bytes() for p in thin_paths]
-    header = struct.pack(">II", _FAT_MAGIC, len(slices))
-    offset = 1 << _FAT_ALIGN
-    entries, body = [], b""
-    for data in slices:
-        magic, cputype, cpusubtype = struct.unpack_from("<IiI", data)
-        if magic != _MH_MAGIC_64:
-            raise BuildError(f"not a thin 64-bit Mach-O file: {thin_paths}")
-        entries.append(struct.pack(">iIIII", cputype, cpusubtype & 0x00FFFFFF, offset, len(data), _FAT_ALIGN))
-        padded = -len(data) % (1 << _FAT_ALIGN)
-        body += data + b"\0" * padded
-        offset += len(data) + padded
-    head = header + b"".join(entries)
-    Path(output).write_bytes(head + b"\0" * ((1 << _FAT_ALIGN) - len(head)) + body)
-    Path(output).chmod(0o755)  # as the linker leaves a library
-    return output
-
-
 def _wanted(platforms):
     """The platforms to build for (None: all of PLATFORMS), in PLATFORMS' order; BuildError for an unknown one."""
     wanted = list(PLATFORMS) if platforms is None else list(platforms)
@@ -530,7 +299,7 @@ def _binaries(name, fmi, sources_dir, workdir, platforms, zig):
         reason = f"{why}: this machine's cc builds {host or 'no platform'} only"
         skipped = {p: reason for p in wanted if p != host}
         wanted = [p for p in wanted if p == host]
-    built = {p: _compile(p, sources_dir, workdir, zig) for p in wanted}
+    built = {p: compile_binary(p, sources_dir, workdir, zig) for p in wanted}
     files, placed = {}, {}
     for platform, path in built.items():
         p = PLATFORMS[platform]
@@ -543,8 +312,9 @@ def _binaries(name, fmi, sources_dir, workdir, platforms, zig):
     return files, placed, skipped
 
 
+
 # ---------------------------------------------------------------------------------------------------------------
-# 5. The FMU
+# 3. The FMU
 
 def native_dir(out_dir=None, fmi=2):
     """Where the native FMUs of FMI version ``fmi`` go: ``<out_dir>`` (default ``<FMU folder>/native``), its ``fmi3``
@@ -567,16 +337,17 @@ def _use_zig(zig):
 
 def content_hash(name, fmi=2, platforms=None, zig=None):
     """A hash of everything the native FMU of ``name`` is made from: the slave script, the support module and the
-    packages its modelDescription comes from, the builder's version, the C sources, this module and fmu_build (how
-    it is built), the platforms wanted and the compiler (Zig's version, or the machine's cc)."""
+    packages its modelDescription comes from, the builder's version, the C sources, this module, native_platforms,
+    native_variables and fmu_build (how it is built), the platforms wanted and the compiler (Zig's version, or the
+    machine's cc)."""
     spec = _check_model(name, fmi)
     h = hashlib.sha256()
     compiler = ["zig", zig_version()] if _use_zig(zig) else ["cc", os.environ.get("CC", "cc"), host_platform()]
     meta = [name, fmi, _builder_version(fmi), _wanted(platforms), compiler, list(CFLAGS)]
     h.update(json.dumps(meta).encode())
     inputs = [*_script_inputs(spec), *((Path("sources") / n, p) for n, p in source_paths(name, fmi) if p.is_file()),
-              (Path("orchestrator/native_build.py"), Path(__file__)),
-              (Path("orchestrator/fmu_build.py"), Path(__file__).with_name("fmu_build.py"))]
+              *((Path("orchestrator") / m, Path(__file__).with_name(m))
+                for m in ("native_build.py", "native_platforms.py", "native_variables.py", "fmu_build.py"))]
     for rel, path in inputs:
         h.update(str(rel).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
