@@ -225,6 +225,12 @@ class NativePlant:
     def state(self):
         return (self.c.th1, self.c.th2, self.c.dth1, self.c.dth2)
 
+    @property
+    def constants(self):
+        """ArmPlant.constants: l1, l2, M11, M22, k, l1^2, l2^2, l1 l2."""
+        c = self.c
+        return (c.l1, c.l2, c.m11, c.m22, c.k, c.l11, c.l22, c.l12)
+
     def position(self):
         return (self.c.x, self.c.y)
 
@@ -280,6 +286,16 @@ class NativeHuman:
         return self.c.h
 
     @property
+    def t_start(self):
+        return self.c.t_start
+
+    @property
+    def constants(self):
+        """HumanOperator.constants: dx_d, dy_d, t_start, t_move, D, (1 - a)(K - D), a, F_max."""
+        c = self.c
+        return (c.params.dx_d, c.params.dy_d, c.t_start, c.params.t_move, c.D, c.g, c.a, c.params.F_max)
+
+    @property
     def zx(self):
         return self.c.zx
 
@@ -323,6 +339,14 @@ class NativeController:
 
     def reset(self):
         self.lib.cm_controller_reset(ctypes.byref(self.c))
+
+    @property
+    def constants(self):
+        """EstimateScaleController.constants: l1, l2, M11, M22, k, h, t_start, baseline, N_T, N_T0, D^, M_min, K_0,
+        K_1 (p = 1; else None), Psi, the estimate's and the torque's bounds."""
+        c = self.c
+        return (c.l1, c.l2, c.m11, c.m22, c.k, c.h, c.t_start, bool(c.baseline), int(c.n_T), int(c.n_T0), c.D,
+                c.M_min, c.gains[0], c.gains[1] if c.p == 1 else None, c.psi, c.f_bound, c.tau_bound)
 
     @property
     def eta(self):

@@ -8,6 +8,7 @@ checked against cm_repr/cm_format_g over random doubles of all exponents and the
 """
 
 import math
+import random
 import struct
 
 import pytest
@@ -36,9 +37,10 @@ SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[Heal
 
 
 @pytest.fixture(scope="session")
-def lib(request):
-    """The models' C library, compiled once per content of the sources into pytest's cache."""
-    return load(request.config.cache.mkdir("native-models"))
+def lib(request, tmp_path_factory):
+    """The models' C library, compiled once per content of the sources into pytest's cache (else a tmp folder)."""
+    cache = getattr(request.config, "cache", None)  # None with -p no:cacheprovider
+    return load(cache.mkdir("native-models") if cache is not None else tmp_path_factory.mktemp("native-models"))
 
 
 def bits(values):
@@ -49,6 +51,11 @@ def bits(values):
     the models then make is the one default NaN of an invalid operation (inf - inf, 0 * inf).
     """
     return tuple(b"nan" if math.isnan(v) else struct.pack("<d", float(v)) for v in values)
+
+
+def exact(values):
+    """``values`` with each float as its bits (bits()), the rest as they are: for == of constants tuples."""
+    return tuple(bits([v])[0] if isinstance(v, float) else v for v in values)
 
 
 def outcome(call, *args):
@@ -130,8 +137,8 @@ PLANT_T0 = st.one_of(st.integers(0, 100_000).map(lambda k: k * 1e-4), st.floats(
 
 # --- plant ---------------------------------------------------------------------------------------------------------
 
-@SETTINGS
-@given(values=PLANT_VALUES, state=PLANT_STATES, inputs=st.lists(PLANT_INPUTS, min_size=1, max_size=6), t0=PLANT_T0)
+@settings(SETTINGS, max_examples=300)
+@given(values=PLANT_VALUES, state=PLANT_STATES, inputs=st.lists(PLANT_INPUTS, min_size=1, max_size=8), t0=PLANT_T0)
 def test_plant_steps_bit_for_bit(lib, values, state, inputs, t0):
     py, c = outcome(make_plant, values), outcome(NativePlant, lib, values)
     same(py, c, "make_plant")
@@ -139,6 +146,7 @@ def test_plant_steps_bit_for_bit(lib, values, state, inputs, t0):
         assert py[1] == "parameter"
         return
     py, c = py[1], c[1]
+    assert exact(py.constants) == exact(c.constants)
     if state is not None:
         py.set_state(*state)
         c.set_state(*state)
@@ -166,6 +174,32 @@ def test_plant_paper_scenario_steps_bit_for_bit(lib):
     py.reset()
     c.reset()
     assert bits(py.outputs(0.0)) == bits(c.outputs(0.0))
+
+
+def paper_spread(rng, table, names, spread=0.5):
+    """Values of ``names`` within +-``spread`` of the table's defaults, drawn by ``rng`` (no round numbers)."""
+    return {name: table[name][0] * rng.uniform(1.0 - spread, 1.0 + spread) for name in names}
+
+
+def test_plant_seeded_sweep_bit_for_bit(lib):
+    """400 seeded draws of parameters (+-50 %), state, step h (1e-5 .. 1 s) and inputs, five steps each.
+
+    Hypothesis favours round values (0.0 forces, the paper's state), for which different rounding can coincide;
+    these draws have none, and long steps let each RK4 stage's last bit reach the state."""
+    rng = random.Random(30)
+    for _ in range(400):
+        values = paper_spread(rng, PLANT_PARAMETERS, ARM + ("m_final", "m_delta", "m_tau"))
+        values.update(q1_0=rng.uniform(-3.0, 3.0), q2_0=rng.uniform(-3.0, 3.0), substeps=rng.choice([1, 1, 2, 3]))
+        py, c = make_plant(values), NativePlant(lib, values)
+        state = (values["q1_0"], values["q2_0"], rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0))
+        py.set_state(*state)
+        c.set_state(*state)
+        t = rng.uniform(0.0, 10.0)
+        for _ in range(5):
+            h = 10.0 ** rng.uniform(-5.0, 0.0)
+            inputs = [rng.uniform(-300.0, 300.0) for _ in range(4)]
+            same(outcome(py.step, t, h, *inputs), outcome(c.step, t, h, *inputs))
+            t = t + h
 
 
 def test_plant_faults_of_python_arithmetic(lib):
@@ -235,7 +269,28 @@ def test_human_steps_bit_for_bit(lib, values, h, t_start, t_offset, calls):
             assert bits(py.step(t, *call)) == bits(c.step(t, *call))
             t = t + py.h
         assert bits((py.zx, py.zy, py.h) + (py.origin or ())) == bits((c.zx, c.zy, c.h) + (c.origin or ()))
+        assert exact(py.constants) == exact(c.constants)
         assert (py.origin is None) == (c.origin is None)
+
+
+def test_human_seeded_sweep_bit_for_bit(lib):
+    """200 seeded draws of parameters (+-50 %), h, t_start and 30 samples each, with a retune or another h at times."""
+    rng = random.Random(31)
+    for _ in range(200):
+        values = paper_spread(rng, HUMAN_PARAMETERS, tuple(HUMAN_PARAMETERS))
+        h, t_start = 10.0 ** rng.uniform(-5.0, -1.0), rng.uniform(-1.0, 1.0)
+        py, c = make_human(values, h, t_start), NativeHuman(lib, values, h, t_start)
+        t = t_start + rng.choice([0.0, rng.uniform(-0.1, 0.1)])
+        for _ in range(30):
+            if rng.random() < 0.1:
+                values = {**values, **paper_spread(rng, HUMAN_PARAMETERS, ("dx_d", "dy_d", "F_max"))}
+                h = rng.choice([h, 10.0 ** rng.uniform(-5.0, -1.0)])
+                py = make_human_retuned(py, values, h)
+                c.retune(values, h)
+            x, y = rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)
+            assert bits(py.step(t, x, y)) == bits(c.step(t, x, y))
+            t = t + h
+        assert bits((py.zx, py.zy) + py.origin) == bits((c.zx, c.zy) + c.origin)
 
 
 @SETTINGS
@@ -318,7 +373,7 @@ def controller_state(core):
     else:
         eta, prev, hold, sent = core.eta, core.prev_dq, core.hold, core.sent
     return (len(eta[0]), bits(eta[0] + eta[1]), prev is None, bits(prev or ()), bits(hold), len(sent[0]),
-            bits(sent[0] + sent[1]))
+            bits(sent[0] + sent[1]), exact(core.constants))
 
 
 @SETTINGS
@@ -346,6 +401,63 @@ def test_controller_steps_bit_for_bit(lib, values, samples, t_start, first, retu
             event(f"controller phase {step[1][6]}")
         assert controller_state(py) == controller_state(c)
         t = t + h
+
+
+def test_controller_seeded_sweep_bit_for_bit(lib):
+    """200 seeded draws: the arm, M_min, Phi, F_H_max within +-50 %, p 1..5 with gains K_0 ~ 1e5, h, T and T0 on
+    its grid, mode, delay_steps; 80 samples of a random walk each (two cycles or more), Phi retuned at times."""
+    rng = random.Random(32)
+    for _ in range(200):
+        values = paper_spread(rng, CONTROLLER_PARAMETERS, ARM + ("M_min", "Phi", "F_H_max"))
+        p = rng.randint(1, 5)
+        gains = [1e5 * rng.uniform(0.5, 1.5)] + [rng.uniform(0.0, 50.0) for _ in range(p - 1)]
+        gains.append(values["M_min"] * rng.uniform(-0.75, 0.5))
+        h, n_T0 = rng.choice([1e-4, 5e-5, 2e-4, 10.0 ** rng.uniform(-5.0, -3.0)]), rng.randint(1, 30)
+        values.update({f"K_{i}": gains[i] for i in range(p + 1)}, p=p, h=h, T0=n_T0 * h,
+                      T=(n_T0 + rng.randint(1, 30)) * h, M_max=values["M_min"] * rng.uniform(1.0, 6.0),
+                      mode=rng.choice([0, 1, 1, 1]), delay_steps=rng.randint(0, min(4, n_T0 - 1)))
+        t_start = rng.uniform(-1.0, 1.0)
+        py = EstimateScaleController(controller_params(values), t_start=t_start)
+        c = NativeController(lib, values, t_start)
+        q = [PAPER_Q[0] + rng.uniform(-0.3, 0.3), PAPER_Q[1] + rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1),
+             rng.uniform(-0.1, 0.1)]
+        scale = 10.0 ** rng.uniform(-6.0, -3.0)
+        t = t_start + rng.randint(-3, 3) * h
+        for _ in range(80):
+            if rng.random() < 0.05:
+                values = {**values, "Phi": rng.uniform(0.0, 6.0)}
+                py.retune(controller_params(values))
+                c.retune(values)
+            q[2] += rng.uniform(-scale, scale)
+            q[3] += rng.uniform(-scale, scale)
+            q[0] += h * q[2]
+            q[1] += h * q[3]
+            step = outcome(py.step, t, *q)
+            same(step, outcome(c.step, t, *q))
+            assert controller_state(py) == controller_state(c)
+            if step[0] == "fault":
+                break
+            t = t + h
+
+
+def test_controller_retune_keeps_what_python_keeps(lib):
+    """retune binds the new parameters' constants but keeps the estimators' gains, their h and the predictor's
+    length from construction, in Python and in C: after retunes that change all of them, equal steps."""
+    first = {"p": 2, "K_0": 1.1e5, "K_1": 3.0, "K_2": -4.0, "delay_steps": 0, "T": 0.002, "T0": 0.001}
+    for later in ({"p": 3, "K_0": 9e4, "K_1": 2.0, "K_2": 1.0, "K_3": -2.0, "h": 2e-4, "delay_steps": 2, "Phi": 2.5},
+                  {**first, "delay_steps": 2, "h": 5e-5, "Phi": 0.5}, {**first, "mode": 0}):
+        for start in (first, {**first, "delay_steps": 3}):
+            py, c = EstimateScaleController(controller_params(start)), NativeController(lib, start)
+            t, q = 0.0, [0.5, 2.0, 0.01, -0.02]
+            for k in range(60):
+                if k == 7:
+                    py.retune(controller_params(later))
+                    c.retune(later)
+                q[2] += 1e-5 * math.sin(k)
+                q[3] += 1e-5 * math.cos(k)
+                same(outcome(py.step, t, *q), outcome(c.step, t, *q))
+                assert controller_state(py) == controller_state(c)
+                t += 1e-4
 
 
 def test_controller_paper_scenario_both_modes_bit_for_bit(lib):
@@ -432,8 +544,9 @@ def test_round_half_even(lib, x):
 @settings(max_examples=500, deadline=None)
 @given(h=st.one_of(st.sampled_from([1e-4, 5e-5, 1e-3]), st.floats(1e-300, 1e3)),
        value=st.one_of(st.integers(-3, 10**6).map(float), st.floats(-1.0, 1e3), st.floats(0.0, 1e308), WILD),
-       on_grid=st.booleans())
-def test_require_multiple_of_step(lib, h, value, on_grid):
+       on_grid=st.booleans(), off=st.one_of(st.just(0.0), st.floats(-3e-9, 3e-9)))
+def test_require_multiple_of_step(lib, h, value, on_grid, off):
+    """Whole multiples of h, off the grid, and just about on it (the relative 1e-9 of the rule, either side)."""
     if on_grid and math.isfinite(value):
-        value = value * h
+        value = value * h * (1.0 + off)
     same(outcome(require_multiple_of_step, "T", value, h), outcome(require_multiple_of_step_c, lib, "T", value, h))
