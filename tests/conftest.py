@@ -20,3 +20,11 @@ def hil_reference(tmp_path_factory, fmus):
     proc = comanip_run("--stop-time", str(HIL_REFERENCE_STOP), "--no-plots", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     return out
+
+
+@pytest.fixture(scope="session")
+def host_runs():
+    """One run per host and kind of FMU for the whole session (tests/native/host_runs.py)."""
+    from tests.native.host_runs import HostRuns
+
+    return HostRuns()
