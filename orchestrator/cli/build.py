@@ -28,12 +28,19 @@ def add_parser(sub, name, help_text):
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="FMI version: 2 (default; all four FMUs) or 3 (FMI 3.0 co-simulation: plant, human, "
                         "controller, into the fmi3 folder)")
+    from ..cross_check import add_arguments as add_cross_check_arguments
+
+    add_cross_check_arguments(p)  # --cross-check DIR (orchestrator/cross_check.py)
     p.set_defaults(func=run)
 
 
 def run(args):
     from ..fmu_build import DEFAULT_FMU_DIR, FMI3_MODELS, FMU_SPECS, BuildError, build_fmu, fmi_dir
 
+    if getattr(args, "cross_check", None) is not None:  # --native --cross-check DIR (orchestrator/cross_check.py)
+        from ..cross_check import run_from_cli
+
+        return run_from_cli(args)
     out = args.out or DEFAULT_FMU_DIR
     if Path(out).exists() and not Path(out).is_dir():
         raise UserError(f"--out {out}: is a file, not a folder")
