@@ -1,9 +1,10 @@
-"""The FMI 3.0 controller FMU in a native host: fmusim (the Modelica Association's reference host), 10 s alone.
+"""The controller FMU in a native host: fmusim (the Modelica Association's reference host), 10 s alone.
 
 fmusim has no Python: comanip's FMI 3.0 shim (fmus/native/fmi3_shim.c) loads libpython for pythonfmu3's
 wrapper, in a clean environment.  The controller is fed the plant outputs of the paper scenario's
 closed loop (Jacobi, as fmusim steps: the FMU's default delay_steps = 1) from an input file; its outputs
 must be the closed loop's controller outputs, every step for 10 s, to the 16 digits fmusim writes.
+Both kinds of FMU (tests/native/kinds.py: the pythonfmu FMUs and their native C twins), FMI 3.0 and 2.0.
 """
 
 import zipfile
@@ -11,12 +12,10 @@ import zipfile
 import numpy as np
 import pytest
 from comanip.orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
-from comanip.orchestrator.fmu_build import DEFAULT_FMU_DIR, build_fmus
 
 from tests.native.fmusim_support import fmusim
 from tests.native.hostrun import clean_env, run_host
-
-pytest.importorskip("pythonfmu3", reason="the FMI 3.0 FMUs are built with pythonfmu3 (pip install pythonfmu3)")
+from tests.native.kinds import KINDS, fmus_of
 
 H = 1e-4
 STOP = 10.0
@@ -29,11 +28,6 @@ CTRL_OUTPUTS = OUTPUTS["Controller"]
 def fmusim_exe(request):
     """fmusim (tests/native/fmusim_support.py), or a skip naming what to provide, before anything is computed."""
     return fmusim(request.config.cache)
-
-
-@pytest.fixture(scope="module")
-def controller3():
-    return build_fmus(DEFAULT_FMU_DIR, names=["ComanipController"], fmi=3)["ComanipController"][0]
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +46,11 @@ def closed_loop(tmp_path_factory):
     return core, path
 
 
-def test_controller_alone_10_s_in_fmusim(fmusim_exe, controller3, closed_loop, tmp_path):
+@pytest.mark.parametrize("fmi", [3, 2])
+@pytest.mark.parametrize("kind", KINDS)
+def test_controller_alone_10_s_in_fmusim(fmusim_exe, kind, fmi, closed_loop, tmp_path):
     exe = fmusim_exe
+    controller = fmus_of(kind, fmi)["ComanipController"]
     core, inputs = closed_loop
     out = tmp_path / "fmusim.csv"
     log = tmp_path / "fmusim.log"
@@ -61,7 +58,7 @@ def test_controller_alone_10_s_in_fmusim(fmusim_exe, controller3, closed_loop, t
     # 9.9999 s for --stop-time 10 with h = 0.1 ms.  One h more makes it take the step to 10 s and stop there.
     cmd = [exe, "--interface-type", "cs", "--stop-time", repr(STOP + H), "--output-interval", repr(H),
            "--input-file", inputs, "--output-file", out, "--log-file", log, "--log-level", "warning",
-           controller3]
+           controller]
 
     def complete():
         return out.exists() and len(out.read_text().splitlines()) == STEPS + 2  # header, t = 0 .. 10 s
@@ -78,11 +75,11 @@ def test_controller_alone_10_s_in_fmusim(fmusim_exe, controller3, closed_loop, t
     assert np.ptp(got["tau1"]) > 1.0 and set(got["phase"]) == {0.0, 1.0}  # the controller worked: torques, cycles
 
 
-def test_fmi3_shim_does_not_link_python(controller3, tmp_path):
+def test_fmi3_shim_does_not_link_python(tmp_path):
     """The shim dlopens libpython at run time and names no Python symbol (fmusim has no Python to resolve it)."""
     import subprocess
 
-    with zipfile.ZipFile(controller3) as z:
+    with zipfile.ZipFile(fmus_of("pythonfmu", 3)["ComanipController"]) as z:
         z.extract("binaries/x86_64-linux/ComanipController.so", tmp_path)
     shim = tmp_path / "binaries" / "x86_64-linux" / "ComanipController.so"
     needed = subprocess.run(["readelf", "-d", str(shim)], capture_output=True, text=True, check=True).stdout

@@ -14,6 +14,10 @@ with our rule it reproduces our master bit for bit.
 libcosim reads parameter bindings per component only (ssp_parser.cpp), so the
 SSD's system-level binding to paper.ssv is ignored; paper.ssv holds exactly the
 FMUs' default values, so for the paper scenario that changes nothing.
+
+Every test runs with both kinds of FMU (tests/native/kinds.py): the pythonfmu FMUs and their native C twins,
+one libcosim run per kind for the session (tests/native/host_runs.py); the native FMUs' run equals the
+pythonfmu FMUs' run bit for bit.
 """
 
 import sys
@@ -35,9 +39,9 @@ from tests.native.hosts_common import (
     bind_component_parameters,
     fmpy_jacobi,
     host_metrics,
-    jacobi_reference,
     make_archive,
 )
+from tests.native.kinds import KINDS, fmus_of
 from tests.optional import import_optional
 
 import_optional("libcosimpy", "the test extras (pip install -e '.[test]': libcosimpy)")
@@ -59,20 +63,47 @@ def _libcosim(ssp, out, steps, expect_ok=True):
     return Result.from_csv(out)
 
 
-@pytest.fixture(scope="module")
-def archive(fmus, tmp_path_factory):
-    return make_archive(tmp_path_factory.mktemp("ssp") / "comanip.ssp", fmus)
+@pytest.fixture(scope="module", params=KINDS)
+def kind(request):
+    return request.param
 
 
 @pytest.fixture(scope="module")
-def libcosim(archive, tmp_path_factory):
+def fmus(kind):
+    """The FMI 2.0 FMUs of the module's kind (instead of the session's pythonfmu ones)."""
+    return fmus_of(kind, 2)
+
+
+def _archive(host_runs, kind, tmp_path_factory):
+    return host_runs.get(("ssp", kind, 2), lambda: make_archive(
+        tmp_path_factory.mktemp(f"ssp-{kind}") / "comanip.ssp", fmus_of(kind, 2)))
+
+
+def _paper_run(host_runs, kind, tmp_path_factory):
     """libcosim's run of the packed archive, the paper's whole 10 s: rows t_1 .. t_N (after each step)."""
-    return _libcosim(archive, tmp_path_factory.mktemp("libcosim") / "libcosim.csv", STEPS)
+    return host_runs.get(("libcosim", kind), lambda: _libcosim(
+        _archive(host_runs, kind, tmp_path_factory), tmp_path_factory.mktemp("libcosim") / "libcosim.csv", STEPS))
 
 
 @pytest.fixture(scope="module")
-def reference():
-    return jacobi_reference(STEPS)
+def archive(host_runs, kind, tmp_path_factory):
+    return _archive(host_runs, kind, tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def libcosim(host_runs, kind, tmp_path_factory):
+    return _paper_run(host_runs, kind, tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def reference(host_runs):
+    return host_runs.reference()
+
+
+def test_native_fmus_in_libcosim_equal_the_pythonfmu_fmus_bit_for_bit(host_runs, tmp_path_factory):
+    runs = {k: _paper_run(host_runs, k, tmp_path_factory) for k in KINDS}
+    assert runs["native"].names == runs["pythonfmu"].names
+    assert np.array_equal(runs["native"].data, runs["pythonfmu"].data)
 
 
 def test_archive_carries_the_osp_fixed_step_annotation(archive):

@@ -9,6 +9,9 @@ on PATH (which used to take the interpreter's stdlib) and the soname fallback.
 A second C host (tests/native/fmi2_reload_host.c) unloads and reloads one copy of
 an FMU while another runs.
 (b) The ``ecos`` command-line host (from ecospy) runs the packed .ssp headless.
+
+The tests that are not about pythonfmu's shim run with both kinds of FMU (tests/native/kinds.py): the
+pythonfmu FMUs and their native C twins (one ecos run per kind for the session, tests/native/host_runs.py).
 """
 
 import os
@@ -30,7 +33,8 @@ from fmpy import read_model_description
 
 from tests.fmu_driver import Driven
 from tests.native.hostrun import clean_env, run_host
-from tests.native.hosts_common import STEPS, H, jacobi_reference, make_archive
+from tests.native.hosts_common import STEPS, H, make_archive
+from tests.native.kinds import KINDS, fmus_of
 from tests.optional import c_compiler, import_optional, unavailable
 
 NATIVE = Path(__file__).parent / "native"
@@ -116,8 +120,13 @@ def test_host_and_shim_do_not_link_python(host, controller):
     assert undefined and not [s for s in undefined if s.startswith(("Py", "_Py"))], undefined
 
 
-def test_controller_in_native_host_equals_core_and_fmpy(host, controller, recorded, tmp_path):
-    folder, md = controller
+@pytest.mark.parametrize("kind", KINDS)
+def test_controller_in_native_host_equals_core_and_fmpy(host, kind, recorded, tmp_path):
+    fmu = fmus_of(kind, 2)["ComanipController"]
+    folder = tmp_path / "controller_fmu"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    md = read_model_description(str(fmu))
     core, inputs, want = recorded
     out = tmp_path / "native.csv"
     run, got = _run_native(host, folder, md, inputs, out, clean_env())
@@ -284,27 +293,38 @@ def _read_ecos_csv(path):
 
 
 @pytest.fixture(scope="module")
-def reference():
-    return jacobi_reference(STEPS)
+def reference(host_runs):
+    return host_runs.reference()
+
+
+def _ecos_paper_run(host_runs, kind, tmp_path_factory):
+    """ecos's run of the packed .ssp of ``kind``'s FMUs, the paper's 10 s: (columns, data), once per session."""
+
+    def make():
+        tmp = tmp_path_factory.mktemp(f"ecos-{kind}")
+        ecos = _ecos_binaries(tmp)
+        ssp = make_archive(tmp / "comanip.ssp", fmus_of(kind, 2))
+        work = tmp / "ecos_run"
+        work.mkdir()
+        out = work / "comanip.csv"  # ecos names the CSV after the system and writes it into its working folder
+
+        def complete():
+            return out.exists() and len(out.read_text().splitlines()) == STEPS + 2  # header, t_0 .. t_N
+
+        cmd = [ecos, "simulate", "--path", ssp, "--stopTime", repr(STEPS * H), "--stepSize", repr(H), "-l", "info"]
+        run = run_host(cmd, [out], complete, cwd=work, env=clean_env(), timeout=600)
+        assert run.returncode == 0, (run.stdout + run.stderr)[-3000:]
+        assert complete(), (run.stdout + run.stderr)[-3000:]
+        return _read_ecos_csv(out)
+
+    return host_runs.get(("ecos", kind), make)
 
 
 @pytest.mark.slow
-def test_ecos_cli_runs_the_packed_ssp_like_our_jacobi_master(fmus, reference, tmp_path):
+@pytest.mark.parametrize("kind", KINDS)
+def test_ecos_cli_runs_the_packed_ssp_like_our_jacobi_master(host_runs, kind, reference, tmp_path_factory):
     """The paper's whole 10 s (all 100,000 steps) with the FMUs' defaults: ecos applies no parameter set."""
-    ecos = _ecos_binaries(tmp_path)
-    ssp = make_archive(tmp_path / "comanip.ssp", fmus)
-    work = tmp_path / "ecos_run"
-    work.mkdir()
-    out = work / "comanip.csv"  # ecos names the CSV after the system and writes it into its working folder
-
-    def complete():
-        return out.exists() and len(out.read_text().splitlines()) == STEPS + 2  # header, t_0 .. t_N
-
-    cmd = [ecos, "simulate", "--path", ssp, "--stopTime", repr(STEPS * H), "--stepSize", repr(H), "-l", "info"]
-    run = run_host(cmd, [out], complete, cwd=work, env=clean_env(), timeout=600)
-    assert run.returncode == 0, (run.stdout + run.stderr)[-3000:]
-    assert complete(), (run.stdout + run.stderr)[-3000:]
-    columns, data = _read_ecos_csv(out)
+    columns, data = _ecos_paper_run(host_runs, kind, tmp_path_factory)
     assert np.array_equal(data[:, 0], np.arange(STEPS + 1))  # iterations
     assert abs(data[-1, 1] - STEPS * H) < 1e-9
     # ecos prints values with std::to_string, i.e. %f: 6 decimals, so agreement to 5e-7 is agreement to print
@@ -330,12 +350,22 @@ def test_ecos_cli_runs_the_packed_ssp_like_our_jacobi_master(fmus, reference, tm
     assert m["saturated_fraction"] == 0.0 and m["final_error_m"] < 1e-3
 
 
-def test_a_diverging_controller_in_ecos_leaves_nan_not_plausible_numbers(fmus, tmp_path):
+@pytest.mark.slow
+def test_native_fmus_in_ecos_print_what_the_pythonfmu_fmus_print(host_runs, tmp_path_factory):
+    """ecos's CSV of the two kinds' runs, every value as ecos prints it (6 decimals)."""
+    (columns, native), (columns_p, pythonfmu) = (_ecos_paper_run(host_runs, k, tmp_path_factory)
+                                                 for k in ("native", "pythonfmu"))
+    assert columns == columns_p
+    assert np.array_equal(native, pythonfmu)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_diverging_controller_in_ecos_leaves_nan_not_plausible_numbers(kind, tmp_path):
     """ecos 0.7.2 drops fmi2DoStep's status (src/ecos/fmi/fmi_model_instance.hpp: ``slave_->step(...)``), so no
     FMU can stop it.  The paper's own controller (delay_steps 0) at a constant 10 kg diverges in its Jacobi
     loop; the fault bound fails the step, and from then on the controller's outputs are NaN."""
     _ecos_binaries(tmp_path)  # skips with the reason where ecos cannot run (libtbb12)
-    ssp = make_archive(tmp_path / "comanip.ssp", fmus)
+    ssp = make_archive(tmp_path / "comanip.ssp", fmus_of(kind, 2))
     out = tmp_path / "ecos_diverging.csv"
     cmd = [sys.executable, NATIVE / "ecos_run.py", ssp, out, 2000, "Controller::delay_steps=0",
            "Plant::m_final=10.0", "Plant::m_delta=0.0"]
@@ -351,10 +381,11 @@ def test_a_diverging_controller_in_ecos_leaves_nan_not_plausible_numbers(fmus, t
     assert np.abs(r["Controller.F_hat_x"][:first]).max() <= 1000.0  # the bound: 10 F_H_max
 
 
-def test_ecos_applies_no_system_level_parameter_set(fmus, tmp_path):
+@pytest.mark.parametrize("kind", KINDS)
+def test_ecos_applies_no_system_level_parameter_set(kind, tmp_path):
     """ecos 0.7.2 reads parameter sets per component: our system-level binding is not applied (recorded)."""
     ecos = _ecos_binaries(tmp_path)
-    ssp = make_archive(tmp_path / "comanip.ssp", fmus)
+    ssp = make_archive(tmp_path / "comanip.ssp", fmus_of(kind, 2))
     work = tmp_path / "ecos_run"
     work.mkdir()
     out = work / "comanip.csv"

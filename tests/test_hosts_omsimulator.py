@@ -10,6 +10,9 @@ results differ from our Jacobi master's, whose t_k = k h, in the last bits, ~2e-
 Every run is checked through its log (the CLI exits 0 even when a step fails): no ``error:`` line, no
 ``info: N errors``, and no algebraic loop (the FMUs declare that no output depends on an input within a
 step).  Speeds are in ``benchmarks/omsimulator_runs.py``.
+
+Every test runs with both kinds of FMU (tests/native/kinds.py): the pythonfmu FMUs and their native C twins,
+one 10 s run per kind and interface (CLI, API) for the session (tests/native/host_runs.py).
 """
 
 import sys
@@ -22,7 +25,8 @@ from comanip.orchestrator.system.ssd import Component, Connection, Connector, Sy
 
 from tests import omsimulator_support as OMS
 from tests.native.hostrun import clean_env, run_host
-from tests.native.hosts_common import STEPS, H, jacobi_reference, make_archive
+from tests.native.hosts_common import STEPS, H, make_archive
+from tests.native.kinds import KINDS, fmus_of
 from tests.optional import import_optional
 
 pytestmark = pytest.mark.slow  # the paper's whole 10 s, four times
@@ -55,15 +59,31 @@ def oms(request, tmp_path_factory):
     return OMS.omsimulator_build(cache if cache is not None else OMS.RepositoryCache())
 
 
-@pytest.fixture(scope="module")
-def archive(fmus, tmp_path_factory):
-    return make_archive(tmp_path_factory.mktemp("oms-ssp") / "comanip.ssp", fmus)
+@pytest.fixture(scope="module", params=KINDS)
+def kind(request):
+    return request.param
 
 
 @pytest.fixture(scope="module")
-def reference():
+def fmus(kind):
+    """The FMI 2.0 FMUs of the module's kind (instead of the session's pythonfmu ones)."""
+    return fmus_of(kind, 2)
+
+
+def _archive(host_runs, kind, tmp_path_factory):
+    return host_runs.get(("ssp", kind, 2), lambda: make_archive(
+        tmp_path_factory.mktemp(f"ssp-{kind}") / "comanip.ssp", fmus_of(kind, 2)))
+
+
+@pytest.fixture(scope="module")
+def archive(host_runs, kind, tmp_path_factory):
+    return _archive(host_runs, kind, tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def reference(host_runs):
     """Our master, Jacobi, ssp/comanip.ssd with paper.ssv, 10 s: rows t_0 .. t_N."""
-    return jacobi_reference(STEPS)
+    return host_runs.reference()
 
 
 def _cli(oms, target, cwd, *options, timeout=600):
@@ -116,22 +136,48 @@ def _agrees_with_reference(times, values, reference):
     return dx, dy
 
 
-@pytest.fixture(scope="module")
-def cli_run(oms, archive, tmp_path_factory):
-    cwd = tmp_path_factory.mktemp("oms-cli")
-    run, text, result = _cli(oms, archive, cwd, f"--stopTime={STOP!r}")
-    _clean(run, text)
-    assert [p.name for p in cwd.iterdir()] == ["r.mat"]  # its extraction folder removed
-    return result
+def _cli_paper_run(oms, host_runs, kind, tmp_path_factory):
+    """The CLI's 10 s run of the packed archive of ``kind``'s FMUs (its result file), once per session."""
+
+    def make():
+        cwd = tmp_path_factory.mktemp("oms-cli")
+        run, text, result = _cli(oms, _archive(host_runs, kind, tmp_path_factory), cwd, f"--stopTime={STOP!r}")
+        _clean(run, text)
+        assert [p.name for p in cwd.iterdir()] == ["r.mat"]  # its extraction folder removed
+        return result
+
+    return host_runs.get(("omsimulator-cli", kind, 2), make)
+
+
+def _api_paper_run(oms, host_runs, kind, tmp_path_factory):
+    def make():
+        cwd = tmp_path_factory.mktemp("oms-api")
+        run, text, result = _api(oms, _archive(host_runs, kind, tmp_path_factory), cwd, STOP)
+        _clean(run, text)
+        assert "simulated" in run.stdout
+        return result
+
+    return host_runs.get(("omsimulator-api", kind, 2), make)
 
 
 @pytest.fixture(scope="module")
-def api_run(oms, archive, tmp_path_factory):
-    cwd = tmp_path_factory.mktemp("oms-api")
-    run, text, result = _api(oms, archive, cwd, STOP)
-    _clean(run, text)
-    assert "simulated" in run.stdout
-    return result
+def cli_run(oms, host_runs, kind, tmp_path_factory):
+    return _cli_paper_run(oms, host_runs, kind, tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def api_run(oms, host_runs, kind, tmp_path_factory):
+    return _api_paper_run(oms, host_runs, kind, tmp_path_factory)
+
+
+@pytest.mark.parametrize("interface", ["cli", "api"])
+def test_native_fmus_in_omsimulator_equal_the_pythonfmu_fmus_bit_for_bit(oms, host_runs, interface,
+                                                                         tmp_path_factory):
+    run = _cli_paper_run if interface == "cli" else _api_paper_run
+    native, pythonfmu = (OMS.read_mat(run(oms, host_runs, k, tmp_path_factory)) for k in ("native", "pythonfmu"))
+    assert sorted(native) == sorted(pythonfmu)
+    for name, values in pythonfmu.items():
+        assert np.array_equal(native[name], values), name
 
 
 def test_the_cli_runs_the_packed_ssp_as_packed_for_ten_seconds_like_our_jacobi_master(cli_run, reference):

@@ -2,13 +2,16 @@
 
 The same checks as tests/test_hosts_omsimulator.py makes of the FMI 2.0 FMUs (its helpers): OMSimulator's
 fixed-step master is Jacobi-like, adds the step up in floating point and clips the last step at the stop
-time (a sliver the FMUs' step rule takes as nothing to do, for FMI 3.0 as for FMI 2.0).
+time (a sliver the FMUs' step rule takes as nothing to do, for FMI 3.0 as for FMI 2.0).  Both kinds of FMU
+(tests/native/kinds.py): the pythonfmu3 FMUs and their native C twins; the two runs are equal bit for bit.
 """
 
+import numpy as np
 import pytest
 
 from tests import omsimulator_support as OMS
-from tests.native.hosts_common import STEPS, H, jacobi_reference, make_archive
+from tests.native.hosts_common import STEPS, H, make_archive
+from tests.native.kinds import KINDS, fmus_of
 from tests.optional import import_optional
 from tests.test_hosts_omsimulator import STOP, _agrees_with_reference, _clean, _cli, _outputs
 
@@ -24,28 +27,52 @@ def oms(request):
 
 
 @pytest.fixture(scope="module")
-def reference():
+def reference(host_runs):
     """Our master, Jacobi, ssp/comanip.ssd with paper.ssv (the FMI 2.0 FMUs), 10 s: rows t_0 .. t_N."""
-    return jacobi_reference(STEPS)
+    return host_runs.reference()
+
+
+@pytest.fixture(scope="module", params=KINDS)
+def kind(request):
+    return request.param
 
 
 @pytest.fixture(scope="module")
-def fmus3():
-    from comanip.orchestrator.fmu_build import DEFAULT_FMU_DIR, build_fmus
-
-    return {name: path for name, (path, _) in build_fmus(DEFAULT_FMU_DIR, fmi=3).items()}
+def fmus3(kind):
+    return fmus_of(kind, 3)
 
 
-def test_the_cli_runs_the_fmi3_ssp_for_ten_seconds_like_our_jacobi_master(oms, fmus3, reference, tmp_path):
-    archive = make_archive(tmp_path / "comanip3.ssp", fmus3)
-    cwd = tmp_path / "run"
-    cwd.mkdir()
-    run, text, result = _cli(oms, archive, cwd, f"--stopTime={STOP!r}")
-    _clean(run, text)
-    assert text.count("Loading FMI version 3") == 3, text[-3000:]
+def _cli_paper_run(oms, host_runs, kind, tmp_path_factory):
+    """The CLI's 10 s run of the packed archive of ``kind``'s FMI 3.0 FMUs: its result file, once per session."""
+
+    def make():
+        tmp = tmp_path_factory.mktemp(f"oms3-{kind}")
+        archive = make_archive(tmp / "comanip3.ssp", fmus_of(kind, 3))
+        cwd = tmp / "run"
+        cwd.mkdir()
+        run, text, result = _cli(oms, archive, cwd, f"--stopTime={STOP!r}")
+        _clean(run, text)
+        assert text.count("Loading FMI version 3") == 3, text[-3000:]
+        return result
+
+    return host_runs.get(("omsimulator-cli", kind, 3), make)
+
+
+def test_the_cli_runs_the_fmi3_ssp_for_ten_seconds_like_our_jacobi_master(oms, host_runs, kind, reference,
+                                                                          tmp_path_factory):
+    result = _cli_paper_run(oms, host_runs, kind, tmp_path_factory)
     times, values = _outputs(result, "comanip.comanip.", reference)
     dx, dy = _agrees_with_reference(times, values, reference)
-    print(f"OMSimulator CLI (FMI 3.0 FMUs) vs our Jacobi master, {STEPS} steps: |dx| {dx:.2g} m, |dy| {dy:.2g} m")
+    print(f"OMSimulator CLI (FMI 3.0 FMUs, {kind}) vs our Jacobi master, {STEPS} steps: |dx| {dx:.2g} m, "
+          f"|dy| {dy:.2g} m")
+
+
+def test_the_native_fmi3_fmus_in_the_cli_equal_the_pythonfmu3_fmus_bit_for_bit(oms, host_runs, tmp_path_factory):
+    native, pythonfmu = (OMS.read_mat(_cli_paper_run(oms, host_runs, k, tmp_path_factory))
+                         for k in ("native", "pythonfmu"))
+    assert sorted(native) == sorted(pythonfmu)
+    for name, values in pythonfmu.items():
+        assert np.array_equal(native[name], values), name
 
 
 def test_the_fmi3_controller_runs_alone_in_the_cli(oms, fmus3, tmp_path):

@@ -7,8 +7,8 @@ modelica/Reference-FMUs at a commit before "Remove fmusim", e.g. c8d4e6d, "Bump 
 ``include`` and ``src`` folders: ``git archive -o Reference-FMUs-c8d4e6d.tar.gz c8d4e6d fmusim include
 src``; ``<shared>`` is ``$COMANIP_SHARED``, else ``../shared``), with the C compiler against Debian's
 libxml2-dev, libminizip-dev and libsundials-dev (offline: the sources' CMake build downloads its
-dependencies; this does not).  Without any of them the test is skipped with that reason, in CI too
-(no fmusim source reaches CI); with one, the Debian headers are required there (COMANIP_REQUIRE_OPTIONAL=1).
+dependencies; this does not).  Without any of them the test is skipped with that reason, and fails in CI
+(COMANIP_REQUIRE_OPTIONAL=1), as DCPLib's and OMSimulator's do: the snapshot is in <shared>/vendor there.
 """
 
 import hashlib
@@ -16,8 +16,6 @@ import os
 import shutil
 import subprocess
 from pathlib import Path
-
-import pytest
 
 from tests.optional import c_compiler, unavailable
 
@@ -62,10 +60,8 @@ def fmusim(cache):
         return Path(given)
     src = os.environ.get("COMANIP_FMUSIM_SRC") or _vendor_sources(cache)
     if not src:
-        # Skipped even in CI: unlike DCPLib and OMSimulator, no fmusim source reaches CI (<shared>/vendor holds
-        # none, there is no network, and its code is not copied into this repository).  Where one is given
-        # (any of the three ways), a failure to build or run it fails the test.
-        pytest.skip(f"no fmusim: {HOW}")
+        # required in CI, as DCPLib and OMSimulator are: <shared>/vendor holds the Reference-FMUs snapshot
+        unavailable(f"no fmusim: {HOW}")
     folder = Path(src) / "fmusim"
     if not (folder / "fmusim.c").is_file():
         unavailable(f"COMANIP_FMUSIM_SRC={src} has no fmusim/fmusim.c (a checkout from after 'Remove fmusim'?); "
