@@ -4,7 +4,8 @@ fmusim has no Python: comanip's FMI 3.0 shim (fmus/native/fmi3_shim.c) loads lib
 wrapper, in a clean environment.  The controller is fed the plant outputs of the paper scenario's
 closed loop (Jacobi, as fmusim steps: the FMU's default delay_steps = 1) from an input file; its outputs
 must be the closed loop's controller outputs, every step for 10 s, to the 16 digits fmusim writes.
-Both kinds of FMU (tests/native/kinds.py: the pythonfmu FMUs and their native C twins), FMI 3.0 and 2.0.
+Both kinds of FMU (tests/native/kinds.py: the pythonfmu FMUs and their native C twins), FMI 3.0; the native
+FMU in FMI 2.0 too.
 """
 
 import zipfile
@@ -15,7 +16,7 @@ from comanip.orchestrator.cosim.closed_loop import OUTPUTS, simulate_closed_loop
 
 from tests.native.fmusim_support import fmusim
 from tests.native.hostrun import clean_env, run_host
-from tests.native.kinds import KINDS, fmus_of
+from tests.native.kinds import fmus_of
 
 H = 1e-4
 STOP = 10.0
@@ -46,8 +47,9 @@ def closed_loop(tmp_path_factory):
     return core, path
 
 
-@pytest.mark.parametrize("fmi", [3, 2])
-@pytest.mark.parametrize("kind", KINDS)
+# fmusim spends ~30 s of a run reading the 100,001-row input file: FMI 2.0 for the native FMU only (the pythonfmu
+# FMI 2.0 controller's run in a C host is tests/test_hosts_native.py's)
+@pytest.mark.parametrize("kind, fmi", [("pythonfmu", 3), ("native", 3), ("native", 2)])
 def test_controller_alone_10_s_in_fmusim(fmusim_exe, kind, fmi, closed_loop, tmp_path):
     exe = fmusim_exe
     controller = fmus_of(kind, fmi)["ComanipController"]
