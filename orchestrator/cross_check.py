@@ -24,7 +24,7 @@ import shutil
 from pathlib import Path
 
 __all__ = ["write_cross_check", "cross_check_folder", "PLATFORM", "TOOL", "STOP_TIME", "REL_TOL",
-           "add_arguments", "run_from_cli", "read_opt"]
+           "add_arguments", "check_arguments", "run_from_cli", "read_opt"]
 
 PLATFORM = "linux64"
 TOOL = "comanip"
@@ -136,10 +136,9 @@ def add_arguments(parser):
                              "<model>_ref.csv and _ref.opt from the paper scenario's 10 s, a ReadMe) into DIR")
 
 
-def run_from_cli(args):
-    """``comanip build --native --cross-check DIR``: the native FMI 2.0 FMUs built (where ``native_fmu_paths``
-    keeps them: the FMU cache folder) and the package written; returns the exit status."""
-    from .cli.errors import UserError, busy
+def check_arguments(args):
+    """UserError unless ``--cross-check DIR`` comes with ``--native`` (FMI 2.0) and DIR can be a folder."""
+    from .cli.errors import UserError
 
     if not getattr(args, "native", False):
         raise UserError("--cross-check DIR needs --native (the package is of the native FMUs)")
@@ -148,10 +147,18 @@ def run_from_cli(args):
     out = Path(args.cross_check)
     if out.exists() and not out.is_dir():
         raise UserError(f"--cross-check {out}: is a file, not a folder")
-    from .native_build import native_fmu_paths
 
-    busy("building the native FMUs ...")
-    paths = native_fmu_paths(2)
+
+def run_from_cli(args):
+    """``comanip build --native --cross-check DIR``, after the native FMI 2.0 FMUs were built (into --out, else
+    the native folder of the FMU cache): the package written into DIR; returns the exit status."""
+    from .cli.errors import UserError, busy
+    from .native_build import NATIVE_MODELS, native_dir
+
+    check_arguments(args)
+    out = Path(args.cross_check)
+    folder = native_dir(getattr(args, "out", None), 2)
+    paths = {name: folder / f"{name}.fmu" for name in NATIVE_MODELS}
     busy(f"running the paper scenario ({STOP_TIME:g} s) for the cross-check references ...")
     try:
         folders = write_cross_check(out, paths)

@@ -1,7 +1,8 @@
 """The native FMUs' binaries of other platforms: which is which, and running them under a cross-compiled host.
 
 * ``binaries(fmu)``: every shared library under ``binaries/`` of an FMU, classified from its own header
-  (ELF machine, PE machine, Mach-O CPU type): ``{(format, cpu): (path in the zip, bytes)}``.
+  (ELF machine, PE machine, Mach-O CPU type; each slice of a universal Mach-O file):
+  ``{(format, cpu): (path in the zip, bytes)}``.
 * ``macho_exports(data)``: the external symbols a Mach-O library defines (LC_SYMTAB), for the Darwin binaries,
   which are only checked here (there is no macOS to run them on).
 * ``SystemHost``: tests/native/fmi2_system_host.c (a Jacobi loop over the three FMUs, in C) cross-compiled with
@@ -60,10 +61,24 @@ def binaries(fmu):
         for name in z.namelist():
             if name.startswith("binaries/") and not name.endswith("/"):
                 data = z.read(name)
-                kind = classify(data)
-                if kind is not None:
-                    found[kind] = (name, data)
+                for piece in _fat_slices(data) or [data]:
+                    kind = classify(piece)
+                    if kind is not None:
+                        found[kind] = (name, piece)
     return found
+
+
+def _fat_slices(data):
+    """The thin Mach-O files of a universal ("fat") Mach-O file (FMI 2.0's darwin64: x86_64 and arm64 in one), or
+    [] for any other file."""
+    if data[:4] != b"\xca\xfe\xba\xbe":
+        return []
+    (count,) = struct.unpack_from(">I", data, 4)
+    slices = []
+    for i in range(count):
+        _cpu, _sub, offset, size, _align = struct.unpack_from(">iIIII", data, 8 + 20 * i)
+        slices.append(data[offset:offset + size])
+    return slices
 
 
 def macho_exports(data):
