@@ -111,7 +111,7 @@ def system_hosts(tmp_path_factory, request):
     zig_cc()
     folder = tmp_path_factory.mktemp("system-hosts")
     wineprefix = Path(request.config.cache.mkdir("wineprefix")) / "prefix"
-    return {target: SystemHost(target, folder, wineprefix).build() for target in TARGETS}
+    return {target: SystemHost(target, folder / target, wineprefix).build() for target in TARGETS}
 
 
 @pytest.fixture(scope="session")
@@ -133,8 +133,9 @@ def _compare(names, rows, yardstick):
     """{'values': differing values, 'dx': .., 'dy': .., 'worst': worst difference of a signal's scale}."""
     diff = np.abs(rows - yardstick)
     scale = np.maximum(1.0, np.abs(yardstick).max(axis=0))
-    return {"values": int((rows != yardstick).sum()), "dx": diff[:, names.index("Plant.x")].max(),
-            "dy": diff[:, names.index("Plant.y")].max(), "worst": (diff / scale).max()}
+    return {"values": int((rows != yardstick).sum()), "of": int(rows.size),
+            "dx": float(diff[:, names.index("Plant.x")].max()), "dy": float(diff[:, names.index("Plant.y")].max()),
+            "worst": float((diff / scale).max())}
 
 
 @pytest.mark.slow

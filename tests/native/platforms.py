@@ -152,6 +152,7 @@ class SystemHost:
         return self.folder / ("fmi2_system_host.exe" if self.windows else "fmi2_system_host")
 
     def build(self):
+        self.folder.mkdir(parents=True, exist_ok=True)
         cmd = [*zig_cc(), "-target", self.target, "-std=c99", "-O2", "-Wall", "-Werror", f"-I{_fmi_include()}",
                "-o", str(self.exe), str(HERE / "fmi2_system_host.c")]
         if not self.windows:
