@@ -8,6 +8,9 @@ the inputs linearly at its times; the package's rows are at t_k = k h.  So its o
 reference in the last bits (measured and printed), far inside RelTol = 1e-6.
 """
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from comanip.orchestrator.cross_check import PLATFORM, cross_check_folder, read_opt, write_cross_check
@@ -25,8 +28,35 @@ def fmucheck_exe(request):
 
 @pytest.fixture(scope="module")
 def package(tmp_path_factory):
+    """``comanip build --native --cross-check DIR`` (the native FMUs in the FMU cache, built there if needed)."""
+    fmus_of("native", 2)  # built (or found current) here first: a missing prerequisite skips with its reason
     out = tmp_path_factory.mktemp("cross-check")
-    return out, write_cross_check(out, fmus_of("native", 2))
+    run = subprocess.run([sys.executable, "-m", "comanip", "build", "--native", "--cross-check", str(out)],
+                         capture_output=True, text=True, timeout=1800)
+    assert run.returncode == 0, run.stderr[-3000:]
+    folders = {model: cross_check_folder(out, model) for model in MODELS}
+    assert run.stdout.splitlines()[-3:] == [f"cross-check {folders[m]}" for m in MODELS], run.stdout
+    return out, folders
+
+
+def test_cross_check_needs_native_and_fmi_2(tmp_path):
+    for options, message in ((["--cross-check", str(tmp_path)], "--cross-check DIR needs --native"),
+                             (["--native", "--fmi", "3", "--cross-check", str(tmp_path)], "FMI 2.0 FMUs")):
+        run = subprocess.run([sys.executable, "-m", "comanip", "build", *options], capture_output=True, text=True,
+                             timeout=300)
+        assert run.returncode != 0 and message in run.stderr, (options, run.returncode, run.stderr[-2000:])
+    assert list(tmp_path.iterdir()) == []  # nothing built, nothing written
+
+
+def test_write_cross_check_writes_what_the_command_writes(package, tmp_path):
+    """The function behind the command, on the same FMUs: the same files (the FMU copied as it is)."""
+    out, folders = package
+    again = write_cross_check(tmp_path, {m: folders[m] / f"{m}.fmu" for m in MODELS}, stop_time=0.01)
+    for model, folder in again.items():
+        assert (folder / f"{model}.fmu").read_bytes() == (folders[model] / f"{model}.fmu").read_bytes()
+        ref = (folder / f"{model}_ref.csv").read_text().splitlines()
+        assert ref == (folders[model] / f"{model}_ref.csv").read_text().splitlines()[:len(ref)]
+        assert len(ref) == 102  # header, t_0 .. t_100
 
 
 def test_the_package_has_the_cross_check_layout(package):
