@@ -103,9 +103,9 @@ def macho_exports(data):
 
 def zig_cc():
     """Zig's C compiler (the ``ziglang`` package), or a skip/failure naming it."""
-    try:
-        import ziglang  # noqa: F401
-    except ImportError:
+    import importlib.util
+
+    if importlib.util.find_spec("ziglang") is None:
         unavailable("Zig's C compiler is not installed (pip install ziglang: the project's 'native' extra)")
     return [sys.executable, "-m", "ziglang", "cc"]
 
