@@ -75,3 +75,17 @@ def _counts(text):
     if checker is None or fmu is None:
         raise AssertionError(f"fmuCheck wrote no summary:\n{text[-3000:]}")
     return int(checker.group(2)), int(checker.group(1)), int(fmu.group(1))
+
+
+if __name__ == "__main__":  # python -m tests.native.fmucheck_support: build into the cache the tests use
+    import sys
+
+    import pytest
+
+    from tests.omsimulator_support import RepositoryCache
+
+    try:
+        print(fmucheck(RepositoryCache()))
+    except (pytest.skip.Exception, pytest.fail.Exception) as exc:
+        print(f"fmuCheck: {exc}", file=sys.stderr)
+        sys.exit(1)
