@@ -73,7 +73,8 @@ def test_fmucheck_finds_no_error_and_no_unexplained_warning(fmucheck_exe, kind, 
 
     fmu = fmus_of(kind, 2)[model]
     experiment = read_model_description(str(fmu)).defaultExperiment
-    run = check(fmucheck_exe, fmu, tmp_path, "-h", experiment.stepSize, "-s", experiment.stopTime, "-n", "0")
+    # every step of h run, one output row per 100 of them (-n 0, a row per step, costs 6x as long: the CSV)
+    run = check(fmucheck_exe, fmu, tmp_path, "-h", experiment.stepSize, "-s", experiment.stopTime, "-n", "1000")
     assert run.returncode == 0, run.log[-3000:]
     assert run.errors == 0 and run.lines("ERROR") == [] and run.lines("FATAL") == [], run.log[-3000:]
     section = _doc_section()
@@ -82,7 +83,7 @@ def test_fmucheck_finds_no_error_and_no_unexplained_warning(fmucheck_exe, kind, 
     assert unexplained == [], f"warnings not explained in {DOC.name}'s section '{SECTION}': {unexplained}"
     assert run.fmu_messages == 0, run.log[-3000:]  # the FMU itself logged no warning or error
     rows = np.genfromtxt(run.output, delimiter=",", names=True)
-    assert len(rows) >= round(float(experiment.stopTime) / float(experiment.stepSize)) + 1
+    assert len(rows) >= 1001 and rows["time"][-1] >= float(experiment.stopTime) - float(experiment.stepSize)
     assert np.isfinite(np.array(rows.tolist())).all()
     print(f"fmuCheck, {kind} {model}: {run.errors} errors, {run.warnings} warnings (explained), "
           f"{run.fmu_messages} FMU messages")
