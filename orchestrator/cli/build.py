@@ -39,18 +39,30 @@ def add_parser(sub, name, help_text):
     p.add_argument("--native", action="store_true",
                    help="the native twins (C99: plant, human, controller) with binaries for every platform, into "
                         "the native folder (docs/native-twins.md)")
+    from ..cross_check import add_arguments as add_cross_check_arguments
+
+    add_cross_check_arguments(p)  # --cross-check DIR (orchestrator/cross_check.py)
     p.set_defaults(func=run)
 
 
 def run(args):
     from ..fmu_build import DEFAULT_FMU_DIR, FMI3_MODELS, FMU_SPECS, BuildError, build_fmu, fmi_dir
 
+    if getattr(args, "cross_check", None) is not None:  # --native --cross-check DIR (orchestrator/cross_check.py)
+        from ..cross_check import check_arguments
+
+        check_arguments(args)
     out = args.out or DEFAULT_FMU_DIR
     if Path(out).exists() and not Path(out).is_dir():
         raise UserError(f"--out {out}: is a file, not a folder")
     fmi = getattr(args, "fmi", 2)
     if getattr(args, "native", False):
-        return run_native(args.out, fmi, args.force)
+        status = run_native(args.out, fmi, args.force)
+        if status == 0 and getattr(args, "cross_check", None) is not None:
+            from ..cross_check import run_from_cli
+
+            return run_from_cli(args)
+        return status
     names = list(FMU_SPECS) if fmi == 2 else list(FMI3_MODELS)
     for name in names:
         spec = FMU_SPECS[name]
