@@ -89,3 +89,4 @@ if __name__ == "__main__":  # python -m tests.native.fmucheck_support: build int
     except (pytest.skip.Exception, pytest.fail.Exception) as exc:
         print(f"fmuCheck: {exc}", file=sys.stderr)
         sys.exit(1)
+        sys.exit(1)

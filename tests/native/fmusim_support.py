@@ -83,3 +83,15 @@ def fmusim(cache):
             raise AssertionError(f"building fmusim from {folder} failed:\n{proc.stderr[-2000:]}")
         os.replace(str(out) + ".tmp", out)
     return out
+
+
+if __name__ == "__main__":  # python -m tests.native.fmusim_support (.ci/run): build into the cache the tests use
+    import sys
+
+    from tests.omsimulator_support import RepositoryCache
+
+    try:
+        print(fmusim(RepositoryCache()))
+    except (pytest.skip.Exception, pytest.fail.Exception) as exc:
+        print(f"fmusim: {exc}", file=sys.stderr)
+        sys.exit(1)
