@@ -46,7 +46,7 @@ from . import FMU_SOURCES, SSP_DIR
 from .files import write_atomic
 
 __all__ = ["FmuSpec", "FMU_SPECS", "FMI3_MODELS", "FMI_VERSIONS", "DEFAULT_FMU_DIR", "default_fmu_dir", "fmi_dir",
-           "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "BuildError"]
+           "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "fmi3_table", "BuildError"]
 
 
 def default_fmu_dir(environ=os.environ):
@@ -104,11 +104,16 @@ SHIM_DIR = FMU_SOURCES / "native"  # the shim's sources, one file per job (fmi2_
 SHIM_SOURCES = tuple(SHIM_DIR / name for name in ("fmi2_api.c", "truthful_status.c", "load_libpython.c",
                                                    "process_exit.c", "resource_location.c", "fmi2_table.c",
                                                    "state_machine.c", "direct_path.c", "wrapper_library.c",
-                                                   "folder_alias.c"))
+                                                   "folder_alias.c", "fmi_states.c"))
 # what the FMI 2.0 and 3.0 shims share: load_libpython.c, process_exit.c, wrapper_library.c, folder_alias.c
+# (python_host.h), and the state machine fmi_states.c (fmi_states.h)
 SHARED_HEADER = SHIM_DIR / "python_host.h"
-SHIM3_SOURCES = tuple(SHIM_DIR / name for name in ("fmi3_shim.c", "load_libpython.c", "process_exit.c",
-                                                    "wrapper_library.c", "folder_alias.c"))
+STATES_HEADER = SHIM_DIR / "fmi_states.h"
+SHIM3_SOURCES = tuple(SHIM_DIR / name for name in ("fmi3_shim.c", "fmi3_table.c", "fmi_states.c",
+                                                    "load_libpython.c", "process_exit.c", "wrapper_library.c",
+                                                    "folder_alias.c"))
+SHIM3_HEADER = SHIM_DIR / "fmi3_shim.h"
+TABLE3 = "resources/comanip_fmi3_table.txt"  # the FMI 3.0 shim's table of the token and the variables (fmi3_table.c)
 TABLE = "resources/comanip_fmi2_table.txt"  # the shim's table of the GUID and the variables (fmi2_table.c)
 SHIM_HEADER = SHIM_DIR / "fmi2_shim.h"
 
@@ -165,6 +170,20 @@ def fmi2_table(model_description):
     return "\n".join(lines) + "\n"
 
 
+def fmi3_table(model_description):
+    """The FMI 3.0 shim's table (``fmus/native/fmi3_table.c``) of a modelDescription.xml's text: the
+    instantiationToken, then one line ``<type> <valueReference> <name>`` per variable (Float64, Int32, ...)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(model_description)
+    lines = ["# comanip's FMI 3.0 shim: this FMU's instantiationToken and variables (orchestrator/fmu_build.py)",
+             f"token {root.get('instantiationToken')}"]
+    variables = root.find("ModelVariables")
+    for variable in variables if variables is not None else ():
+        lines.append(f"{variable.tag} {int(variable.get('valueReference'))} {variable.get('name')}")
+    return "\n".join(lines) + "\n"
+
+
 def _compile_shim(shim, fmi):
     cmd = shim_command(shim, fmi=fmi)
     try:
@@ -182,22 +201,21 @@ _WRAPPER_BINARY = {2: ("binaries/linux64", "pythonfmu"), 3: ("binaries/x86_64-li
 
 def _install_shim(fmu, model_identifier, workdir, fmi=2):
     """Rewrite ``fmu``: the wrapper's Linux binary (pythonfmu's, or pythonfmu3's for ``fmi`` 3) -> <id>.<wrapper>.so,
-    the compiled shim (fmus/native; fmi3_shim.c for FMI 3.0) -> <id>.so; FMI 2.0 also gets the shim's table."""
+    the compiled shim (fmus/native; fmi3_shim.c for FMI 3.0) -> <id>.so, and the shim's table (TABLE, TABLE3)."""
     shim = Path(workdir) / f"{model_identifier}.so"
     _compile_shim(shim, fmi)
     folder, wrapper = _WRAPPER_BINARY[fmi]
     binary = f"{folder}/{model_identifier}.so"
     rewritten = Path(workdir) / "with_shim.fmu"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as dst:
-        table = fmi2_table(src.read("modelDescription.xml")) if fmi == 2 else None  # before the entries are renamed
+        table = (fmi2_table if fmi == 2 else fmi3_table)(src.read("modelDescription.xml"))
         for item in src.infolist():
             data = src.read(item.filename)
             if item.filename == binary:
                 item.filename = f"{folder}/{model_identifier}.{wrapper}.so"
             dst.writestr(item, data, compress_type=zipfile.ZIP_DEFLATED)
         dst.write(shim, binary)
-        if table is not None:
-            dst.writestr(TABLE, table, compress_type=zipfile.ZIP_DEFLATED)
+        dst.writestr(TABLE if fmi == 2 else TABLE3, table, compress_type=zipfile.ZIP_DEFLATED)
     return rewritten
 
 
@@ -216,7 +234,8 @@ def _inputs(spec, fmi=2):
     files = [(Path("fmus") / spec.script, FMU_SOURCES / spec.script), (Path("fmus") / SUPPORT, FMU_SOURCES / SUPPORT)]
     for pkg in spec.packages:
         files.extend(_package_files(pkg))
-    shim = (*SHIM_SOURCES, SHIM_HEADER, SHARED_HEADER) if fmi == 2 else (*SHIM3_SOURCES, SHARED_HEADER)
+    shim = ((*SHIM_SOURCES, SHIM_HEADER, SHARED_HEADER, STATES_HEADER) if fmi == 2
+            else (*SHIM3_SOURCES, SHIM3_HEADER, SHARED_HEADER, STATES_HEADER))
     files += [(Path("fmus/native") / p.name, p) for p in shim]
     return files
 

@@ -17,7 +17,8 @@
  *   fmi2_table.c         the build's table of the GUID and the value references
  *                        (resources/comanip_fmi2_table.txt): a wrong GUID and unknown
  *                        value references refused with fmi2Error, never pythonfmu's fmi2Fatal;
- *   state_machine.c      the FMI 2.0 co-simulation state machine (which call in which state);
+ *   state_machine.c      the FMI 2.0 co-simulation state machine (which call in which state), its
+ *                        states, masks and names those of fmi_states.c (shared with FMI 3.0);
  *   direct_path.c        the hot calls (fmi2SetReal, fmi2GetReal, fmi2DoStep) served
  *                        without pythonfmu's per-call overhead;
  *   wrapper_library.c    pythonfmu's own binary beside the FMU's, opened (shared with FMI 3.0);
@@ -35,6 +36,7 @@
 #include <stddef.h>
 
 #include "fmi2Functions.h"
+#include "fmi_states.h"
 #include "python_host.h"
 
 typedef struct Fast Fast;
@@ -86,20 +88,18 @@ const char *table_guid(const Table *t);
 int known_refs(Shim *s, int type, const fmi2ValueReference vr[], size_t n, const void *values, const char *fn,
                const char *what);
 
-/* ---- state_machine.c */
-enum {
-    ST_INSTANTIATED = 1,
-    ST_INIT = 2,
-    ST_STEP_COMPLETE = 4,
-    ST_STEP_FAILED = 8,
-    ST_TERMINATED = 16,
-    ST_FATAL = 32,
-};
-#define ST_ANY (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)
-#define MASK_GET (ST_INIT | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)
-#define MASK_SET (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE)
-#define MASK_TERMINATE (ST_STEP_COMPLETE | ST_STEP_FAILED)
-#define MASK_STATUS (ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)
+/* ---- state_machine.c: the states and masks of fmi_states.h (one machine for FMI 2.0 and 3.0) */
+#define ST_INSTANTIATED FMI_ST_INSTANTIATED
+#define ST_INIT FMI_ST_INIT
+#define ST_STEP_COMPLETE FMI_ST_STEP
+#define ST_STEP_FAILED FMI_ST_STEP_FAILED
+#define ST_TERMINATED FMI_ST_TERMINATED
+#define ST_FATAL FMI_ST_FATAL
+#define ST_ANY FMI_ST_ANY
+#define MASK_GET FMI_MASK_GET
+#define MASK_SET FMI_MASK_SET
+#define MASK_TERMINATE FMI_MASK_TERMINATE
+#define MASK_STATUS FMI_MASK_STATUS
 int allowed(Shim *s, int mask, const char *fn); /* else a refusal is logged */
 fmi2Status settle(Shim *s, fmi2Status status); /* after a call that reached the wrapper: fmi2Fatal is final */
 

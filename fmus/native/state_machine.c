@@ -3,8 +3,8 @@
  * called in which state; the Reference FMUs encode the same masks).  pythonfmu 0.7.0 checks
  * nothing (fmi2.cpp forwards every call), so the shim keeps each instance's state (Shim.state)
  * and refuses a call the standard does not allow there with fmi2Error and a message, before
- * it reaches the wrapper; the instance stays as it was.  The masks are in fmi2_shim.h, the
- * transitions in fmi2_api.c:
+ * it reaches the wrapper; the instance stays as it was.  The states, masks and names are those of
+ * fmi_states.h (the FMI 3.0 shim uses the same), the transitions in fmi2_api.c:
  *
  *   fmi2Instantiate              -> instantiated
  *   fmi2EnterInitializationMode  instantiated -> initialisation mode
@@ -27,32 +27,14 @@
  */
 #include "fmi2_shim.h"
 
-static const char *state_name(int state)
-{
-    switch (state) {
-    case ST_INSTANTIATED:
-        return "instantiated (before fmi2EnterInitializationMode)";
-    case ST_INIT:
-        return "initialisation mode (before fmi2ExitInitializationMode)";
-    case ST_STEP_COMPLETE:
-        return "stepComplete";
-    case ST_STEP_FAILED:
-        return "stepFailed";
-    case ST_TERMINATED:
-        return "terminated (after fmi2Terminate; fmi2Reset to run again)";
-    default:
-        return "fatal";
-    }
-}
-
 int allowed(Shim *s, int mask, const char *fn)
 {
-    if (s->state & mask) {
+    if (fmi_in_state(s->state, mask)) {
         return 1;
     }
     shim_refuse(s, FAULT_CALL,
                 "%s is not allowed in state %s (FMI 2.0 co-simulation state machine, section 4.2.4); nothing was done",
-                fn, state_name(s->state));
+                fn, fmi_state_name(s->state, 2));
     return 0;
 }
 
