@@ -24,7 +24,7 @@ import math
 import os
 import sys
 import tempfile
-from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_int, c_int32, c_size_t, c_uint32, c_uint64, c_void_p
+from ctypes import byref, c_bool, c_char_p, c_double, c_int, c_int32, c_size_t, c_uint32, c_uint64, c_void_p
 from dataclasses import dataclass, field
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
@@ -87,7 +87,8 @@ MAY = {3: {*((f"fmi3Get{t}", I) for t in ("Float64", "Int32")), *((f"fmi3Set{t}"
 class Case:
     """One call: ``function`` (the FMI function it exercises), ``name`` (the variant), ``call(ctx) -> status``.
     ``kind``: "valid" (the FMU serves it where the standard allows it), "misuse" (always fmi*Error), "unsupported"
-    (the FMU declares it does not do this: fmi*Error), "may" (fmi*OK or fmi*Error: a choice the standard leaves).
+    (the FMU declares it does not do this: fmi*Error), "may" (fmi*OK or fmi*Error: a choice the standard leaves),
+    "status" (an fmi2Get*Status: fmi2OK, fmi2Discard for a status that is not available, or fmi2Error).
     ``transition``: a valid call that moves the state machine, made by ``run`` instead where it is allowed.
     ``only``: the kinds of FMU the case applies to (None: every kind)."""
 
@@ -107,6 +108,8 @@ def expected(fmi, case, state):
         return {ERROR}
     if case.kind == "may" or (case.function, state) in MAY[fmi]:
         return {OK, ERROR}
+    if case.kind == "status":  # FMI 2.0 (4.2.3): fmi2Discard when the status asked for is not available; the
+        return {OK, DISCARD, ERROR}  # kinds are defined only after fmi2Pending, which comanip's FMUs never answer
     return {OK}
 
 
@@ -172,8 +175,8 @@ def _cases3():
                 Case(fn, "values NULL, nvr 2", lambda x, call=call: call(x, _vr_real(x), null_values=True), "misuse"),
             ]
             if own is not None:
-                c += [Case(fn, "nValues < nvr", lambda x, call=call, own=own: call(x, getattr(x, own)[:1] * 2, n_values=1),
-                           "misuse"),
+                c += [Case(fn, "nValues < nvr",
+                           lambda x, call=call, own=own: call(x, getattr(x, own)[:1] * 2, n_values=1), "misuse"),
                       Case(fn, "nValues > nvr", lambda x, call=call, own=own: call(x, getattr(x, own)[:1], n_values=3),
                            "misuse")]
     for verb in ("Get", "Set"):
@@ -356,15 +359,15 @@ def _cases2():
         Case("fmi2GetRealOutputDerivatives", "first order", lambda x: x.f["fmi2GetRealOutputDerivatives"](
             x.inst, _vrs(x.real[-1:]), 1, (c_int * 1)(1), (c_double * 1)()), "unsupported"),
         Case("fmi2CancelStep", "", lambda x: x.f["fmi2CancelStep"](x.inst), "misuse"),
-        Case("fmi2GetStatus", "fmi2DoStepStatus", lambda x: x.f["fmi2GetStatus"](x.inst, 0, byref(c_int())), "may"),
+        Case("fmi2GetStatus", "fmi2DoStepStatus", lambda x: x.f["fmi2GetStatus"](x.inst, 0, byref(c_int())), "status"),
         Case("fmi2GetRealStatus", "fmi2LastSuccessfulTime",
-             lambda x: x.f["fmi2GetRealStatus"](x.inst, 2, byref(c_double())), "may"),
+             lambda x: x.f["fmi2GetRealStatus"](x.inst, 2, byref(c_double())), "status"),
         Case("fmi2GetIntegerStatus", "fmi2DoStepStatus",
-             lambda x: x.f["fmi2GetIntegerStatus"](x.inst, 0, byref(c_int())), "may"),
+             lambda x: x.f["fmi2GetIntegerStatus"](x.inst, 0, byref(c_int())), "status"),
         Case("fmi2GetBooleanStatus", "fmi2Terminated",
-             lambda x: x.f["fmi2GetBooleanStatus"](x.inst, 3, byref(c_int())), "may"),
+             lambda x: x.f["fmi2GetBooleanStatus"](x.inst, 3, byref(c_int())), "status"),
         Case("fmi2GetStringStatus", "fmi2PendingStatus",
-             lambda x: x.f["fmi2GetStringStatus"](x.inst, 1, byref(c_char_p())), "may"),
+             lambda x: x.f["fmi2GetStringStatus"](x.inst, 1, byref(c_char_p())), "status"),
         Case("fmi2EnterInitializationMode", "", lambda x: x.f["fmi2EnterInitializationMode"](x.inst), transition=True),
         Case("fmi2ExitInitializationMode", "", lambda x: x.f["fmi2ExitInitializationMode"](x.inst), transition=True),
         Case("fmi2Terminate", "", lambda x: x.f["fmi2Terminate"](x.inst), transition=True),
@@ -405,8 +408,13 @@ class _Host:
             self.logger = fmi3LogMessageCallback(lambda env, status, category, message: self._log(status, message))
             self.no_update = self.f_type("fmi3InstantiateCoSimulation", -1)()  # a NULL intermediateUpdate
         else:
-            from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+            from fmpy.fmi2 import (
+                FMU2Slave,
+                fmi2CallbackAllocateMemoryTYPE,
+                fmi2CallbackFreeMemoryTYPE,
+                fmi2CallbackFunctions,
+                fmi2CallbackLoggerTYPE,
+            )
 
             self.slave = FMU2Slave(**kwargs)
             libc = ctypes.CDLL(None)
