@@ -39,7 +39,7 @@ class Slave:
     host, port : str, int, optional
         Control address to bind; default the description's Control host and port.  Port 0: a free
         one, written back into ``description.control_port``.
-    initialize, configure, takeover, master_timeout_s : optional
+    initialize, configure, takeover, master_timeout_s, master_only : optional
         See ``SlaveCore``; ``serve`` ends a vanished master's session (``SlaveCore.check_master``) within
         ``master_timeout_s`` plus one pass of its loop (``POLL_MAX_S``).
     spin_s : float
@@ -47,13 +47,13 @@ class Slave:
     """
 
     def __init__(self, description, step, *, host=None, port=None, initialize=None, configure=None, spin_s=0.0005,
-                 takeover=False, master_timeout_s=None):
+                 takeover=False, master_timeout_s=None, master_only=False):
         host = host or description.control_host or "127.0.0.1"
         port = description.control_port if port is None else port
         if port is None:
             raise ValueError(f"slave description {description.name!r} has no Control port and none was given")
         self.core = SlaveCore(description, step, initialize=initialize, configure=configure, takeover=takeover,
-                              master_timeout_s=master_timeout_s)
+                              master_timeout_s=master_timeout_s, master_only=master_only)
         self.description = description
         self.spin_s = float(spin_s)
         self.sock = self._bind(host, port)

@@ -78,6 +78,7 @@ SLAVE_DROP_REASONS = P.DROP_REASONS + (
     "data_not_allowed",  # DAT in a state that does not take data
     "data_bad_length",  # DAT whose payload does not match the configured inputs
     "stale_data",  # DAT with a sequence id not newer than the last one taken for its data id
+    "foreign_source",  # during a session, a PDU not from the master's address and port (master_only)
 )
 
 _U16 = 0xFFFF
@@ -133,6 +134,12 @@ class SlaveCore:
         another address while the master is still heard from it is refused with RSP_nack
         PROTOCOL_ERROR_PDU_NOT_ALLOWED_IN_THIS_STATE without consuming a sequence id
         (``takeovers_refused``): no local process ends or disturbs a live session that way.
+    master_only : bool
+        Not DCP: while a session is on, every PDU that does not come from the registered master's address
+        and port (the ``source`` of its STC_register) is dropped unanswered, counted in ``foreign_source``:
+        no answer reveals the session's receiver or sequence ids, no request or data of another process
+        consumes a sequence id, sets an input or counts as the master heard from (``master_timeout_s``).
+        (The takeover STC_register above is the one exception, answered with the PDU's own ids.)
 
     Attributes
     ----------
@@ -149,8 +156,9 @@ class SlaveCore:
     """
 
     def __init__(self, description, step, *, initialize=None, configure=None, mono=time.monotonic, wall=time.time,
-                 takeover=False, master_timeout_s=None):
+                 takeover=False, master_timeout_s=None, master_only=False):
         self.description = description
+        self.master_only = master_only
         self._step_fn = step
         self._initialize_fn = initialize
         self._configure_fn = configure
@@ -296,12 +304,15 @@ class SlaveCore:
                 self._nack(pdu.pdu_seq_id, Error.PROTOCOL_ERROR_PDU_NOT_ALLOWED_IN_THIS_STATE, source,
                            sender=pdu.receiver, exp=(pdu.pdu_seq_id + 1) & _U16)
                 return self._out
+        if self.master_only and self.state is not S.ALIVE and self.master is not None and source != self.master:
+            self.counters["foreign_source"] += 1  # not the master's: dropped, unanswered, not "heard from"
+            return self._out
         if source == self.master:
             self.master_heard = now
         if ptype in _DATA:
             taken = self.counters["data_in"]
             self._data(pdu)
-            if self.counters["data_in"] != taken and self.state is not S.ALIVE:
+            if self.counters["data_in"] != taken and self.state is not S.ALIVE and not self.master_only:
                 self.master_heard = now  # data the master configured (perhaps from another socket of its)
         elif ptype < 0x90:
             self._request(pdu, source)

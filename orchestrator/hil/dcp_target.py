@@ -66,10 +66,12 @@ class ControllerSlave:
     """The controller's core as a DCP slave on ``host``:``port`` (0: a free port, then in ``description``).
 
     ``values``: Controller parameter values over the defaults (as ``comanip target --ssv``);
-    ``log(text)``: where session events go.  A master that sends nothing for ``master_timeout_s`` [s] is
-    taken as gone: its session ends and any master may register, from any port; a STC_register from the
-    master's own address starts a new session at once (a master started again on its fixed port); one
-    from another address is refused while the master is heard from (``SlaveCore`` ``takeover``).
+    ``log(text)``: where session events go.  During a session only the master is listened to: every PDU
+    from another address or port is dropped unanswered and counted (``foreign_source``; ``SlaveCore``
+    ``master_only``).  A master that itself sends nothing for ``master_timeout_s`` [s] is taken as gone:
+    its session ends and any master may register, from any port; a STC_register from the master's own
+    address starts a new session at once (a master started again on its fixed port); one from another
+    address is refused while the master is heard from (``SlaveCore`` ``takeover``).
     """
 
     def __init__(self, values=None, host="127.0.0.1", port=cd.DEFAULT_PORT, log=None, spin_s=0.0005,
@@ -81,7 +83,7 @@ class ControllerSlave:
                                          mode=self.params.mode, delay_steps=self.params.delay_steps)
         self._time_vr = desc.variable(cd.TIME_INPUT).value_reference
         self.slave = Slave(desc, self._step, configure=self._configure, spin_s=spin_s, takeover=True,
-                           master_timeout_s=master_timeout_s)
+                           master_timeout_s=master_timeout_s, master_only=True)
         self.master_timeout_s = master_timeout_s
         self.description = desc
         self.session = None
@@ -201,6 +203,7 @@ def run_dcp_target(host, port, values, source_note, write_dcpx=None, spin_s=0.00
             say(f"parameters: {source_note}: {parameter_summary(target.params)}")
             say("mode, delay_steps, t_start: set by each master (CFG_parameter)")
             say(f"a master that sends nothing for {master_timeout_s:g} s is gone: its session ends (--master-timeout)")
+            say("during a session only its master's address and port are listened to: other PDUs are dropped")
             if write_dcpx is not None:
                 _write(write_dcpx, d)
                 say(f"dcpx: {write_dcpx}")
