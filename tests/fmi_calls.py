@@ -78,9 +78,11 @@ ALLOWED = {
         **{f"fmi2Get{t}Status": {S, T} for t in ("", "Real", "Integer", "Boolean", "String")},
     },
 }
-# (function, state): where the standard's versions differ, the FMU may refuse or serve the call
-MAY = {3: {*((f"fmi3Get{t}", I) for t in ("Float64", "Int32")), *((f"fmi3Set{t}", T) for t in ("Float64", "Int32"))},
-       2: set()}
+# (function, state): where the standard's versions differ (FMI 3.0.1 and the Reference FMUs allow fmi3Get in
+# Instantiated and fmi3Set in Terminated; FMI 2.0 and comanip's native twins refuse them), the FMU may refuse or serve
+_TYPES3 = ("Float32", "Float64", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Boolean",
+           "String")
+MAY = {3: {*((f"fmi3Get{t}", I) for t in _TYPES3), *((f"fmi3Set{t}", T) for t in _TYPES3)}, 2: set()}
 
 
 @dataclass
@@ -102,11 +104,10 @@ class Case:
 
 def expected(fmi, case, state):
     """The statuses the standard allows for ``case`` in ``state``: a set of ints."""
-    if state not in ALLOWED[fmi][case.function]:
+    allowed, may = state in ALLOWED[fmi][case.function], (case.function, state) in MAY[fmi]
+    if case.kind in ("misuse", "unsupported") or not (allowed or may):
         return {ERROR}
-    if case.kind in ("misuse", "unsupported"):
-        return {ERROR}
-    if case.kind == "may" or (case.function, state) in MAY[fmi]:
+    if case.kind == "may" or may:
         return {OK, ERROR}
     if case.kind == "status":  # FMI 2.0 (4.2.3): fmi2Discard when the status asked for is not available; the
         return {OK, DISCARD, ERROR}  # kinds are defined only after fmi2Pending, which comanip's FMUs never answer

@@ -478,11 +478,11 @@ static int values_ok(Shim3 *s, int type, const fmi3ValueReference vr[], size_t n
             continue; /* (no table: the slave checks the Float64 and Int32 it has) */
         }
         if (found >= 0) {
-            refuse(s, "comanip.call", "%s: %s (valueReference %u, valueReferences[%zu]) is a %s variable, not %s; "
-                   "nothing was %s", fn, name, (unsigned)vr[i], i, VTYPE_NAMES[found], VTYPE_NAMES[type], what);
+            refuse(s, "comanip.call", "%s: valueReference %u (%s) is not a %s (it is a %s variable); nothing was %s",
+                   fn, (unsigned)vr[i], name, VTYPE_NAMES[type], VTYPE_NAMES[found], what);
         } else {
-            refuse(s, "comanip.call", "%s: no %s variable has valueReference %u (valueReferences[%zu]); nothing was %s",
-                   fn, VTYPE_NAMES[type], (unsigned)vr[i], i, what);
+            refuse(s, "comanip.call", "%s: no variable has valueReference %u; nothing was %s", fn, (unsigned)vr[i],
+                   what);
         }
         return 0;
     }
@@ -494,7 +494,7 @@ static int values_ok(Shim3 *s, int type, const fmi3ValueReference vr[], size_t n
     fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3##T values[], \
                           size_t nValues)                                                                      \
     {                                                                                                          \
-        ENTER(FMI_MASK_GET, "fmi3Get" #T, fmi3Error)                                                           \
+        ENTER(FMI3_MASK_GET, "fmi3Get" #T, fmi3Error)                                                           \
         if (!values_ok(s, V, vr, nvr, values, nValues, "fmi3Get" #T, "read")) {                                \
             return fmi3Error;                                                                                  \
         }                                                                                                      \
@@ -518,7 +518,7 @@ GET_SET_FORWARDED(Int32, V_INT32)
     fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3##T values[], \
                           size_t nValues)                                                                      \
     {                                                                                                          \
-        ENTER(FMI_MASK_GET, "fmi3Get" #T, fmi3Error)                                                           \
+        ENTER(FMI3_MASK_GET, "fmi3Get" #T, fmi3Error)                                                           \
         if (!values_ok(s, V, vr, nvr, values, nValues, "fmi3Get" #T, "read")) {                                \
             return fmi3Error;                                                                                  \
         }                                                                                                      \

@@ -32,6 +32,9 @@ enum {
 #define FMI_ST_ANY (FMI_ST_INSTANTIATED | FMI_ST_INIT | FMI_ST_STEP | FMI_ST_STEP_FAILED | FMI_ST_TERMINATED)
 #define FMI_MASK_GET (FMI_ST_INIT | FMI_ST_STEP | FMI_ST_STEP_FAILED | FMI_ST_TERMINATED)
 #define FMI_MASK_SET (FMI_ST_INSTANTIATED | FMI_ST_INIT | FMI_ST_STEP)
+/* FMI 3.0 also allows fmi3Get{VariableType} in Instantiated (the start values; FMI 3.0.1's table and the
+ * Reference FMUs since 0.0.2x), FMI 2.0 does not */
+#define FMI3_MASK_GET (FMI_MASK_GET | FMI_ST_INSTANTIATED)
 #define FMI_MASK_TERMINATE (FMI_ST_STEP | FMI_ST_STEP_FAILED)
 #define FMI_MASK_STATUS (FMI_ST_STEP | FMI_ST_STEP_FAILED | FMI_ST_TERMINATED) /* FMI 2.0's fmi2Get*Status */
 
