@@ -144,8 +144,7 @@ def test_refused_step_is_fmi3_error_with_the_message(fmus3, tmp_path):
 
 
 def test_refusal_messages_name_fmi3_calls(fmus3, tmp_path):
-    """A doStep before initialisation is refused naming FMI 3.0's calls and state (the shim's state machine, the
-    FMI 2.0 shim's: fmus/native/fmi_states.c)."""
+    """A doStep before initialisation is refused naming FMI 3.0's calls (the same rule as FMI 2.0's)."""
     from fmpy.fmi1 import FMICallException
 
     messages = []
@@ -153,8 +152,7 @@ def test_refusal_messages_name_fmi3_calls(fmus3, tmp_path):
     try:
         with pytest.raises(FMICallException):
             fmu.doStep(0.0, H)
-        assert b"fmi3DoStep is not allowed in state Instantiated (before fmi3EnterInitializationMode)" in \
-            messages[-1][2]
+        assert b"fmi3DoStep before initialisation (fmi3ExitInitializationMode)" in messages[-1][2]
     finally:
         fmu.freeInstance()
 

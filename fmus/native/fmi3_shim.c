@@ -478,8 +478,13 @@ static int values_ok(Shim3 *s, int type, const fmi3ValueReference vr[], size_t n
             continue; /* (no table: the slave checks the Float64 and Int32 it has) */
         }
         if (found >= 0) {
-            refuse(s, "comanip.call", "%s: valueReference %u (%s) is not a %s (it is a %s variable); nothing was %s",
-                   fn, (unsigned)vr[i], name, VTYPE_NAMES[type], VTYPE_NAMES[found], what);
+            if (strcmp(what, "set") == 0) { /* (the words of the slave and of the twins, twin_state.c) */
+                refuse(s, "comanip.call", "%s: %s (valueReference %u) is not a settable %s; nothing was set", fn, name,
+                       (unsigned)vr[i], VTYPE_NAMES[type]);
+            } else {
+                refuse(s, "comanip.call", "%s: valueReference %u (%s) is not a %s; nothing was read", fn,
+                       (unsigned)vr[i], name, VTYPE_NAMES[type]);
+            }
         } else {
             refuse(s, "comanip.call", "%s: no variable has valueReference %u; nothing was %s", fn, (unsigned)vr[i],
                    what);
@@ -785,6 +790,15 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime)
 {
+    /* outside Step Mode refused in the slave's words, as the twins say it (pythonfmu3's FMU before the shim kept
+     * the state machine); a step after a discarded one in the state machine's */
+    Shim3 *early = (Shim3 *)instance;
+    if (early != NULL && !python_gone() && (early->state & (FMI_ST_INSTANTIATED | FMI_ST_INIT | FMI_ST_TERMINATED))) {
+        early->error_logged = 0;
+        return refuse(early, "comanip.call", early->state == FMI_ST_TERMINATED
+                      ? "fmi3DoStep after fmi3Terminate (fmi3Reset first, to run again)"
+                      : "fmi3DoStep before initialisation (fmi3ExitInitializationMode)");
+    }
     ENTER(FMI_ST_STEP, "fmi3DoStep", fmi3Error)
     if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL ||
         lastSuccessfulTime == NULL) {
