@@ -1,9 +1,9 @@
 /*
  * comanip's FMI 3.0 co-simulation shim around a pythonfmu3 binary.
  *
- * The FMU's binaries/x86_64-linux/<id>.so is this shim; it forwards every fmi3 call to
- * pythonfmu3's wrapper shipped beside it as <id>.pythonfmu3.so and adds what the FMI 2.0
- * shim (fmi2_shim.h) adds that pythonfmu3 lacks as well:
+ * The FMU's binaries/x86_64-linux/<id>.so is this shim; it answers every fmi3 call, forwarding
+ * those the model serves (INNER_FUNCTIONS) to pythonfmu3's wrapper shipped beside it as
+ * <id>.pythonfmu3.so, and adds what the FMI 2.0 shim (fmi2_shim.h) adds that pythonfmu3 lacks:
  *
  *   - libpython for native hosts and the embedded interpreter configured, the wrapper's
  *     PyState released once at exit and no call reaching a finished Python (python_host.h:
@@ -15,8 +15,7 @@
  *   - the start time: pythonfmu3's fmi3EnterInitializationMode drops startTime (its slave's
  *     setup_experiment is never called); the shim hands it to the slave first, through the
  *     registry module the comanip slaves share with the shims (comanip_fmu_support
- *     ``take_start_time``), keyed by the calling thread.
- *
+ *     ``take_start_time``), keyed by the calling thread;
  *   - the FMI 3.0 co-simulation state machine, the FMI 2.0 shim's (fmi_states.h): a call the state does not
  *     allow is fmi3Error with a message, before it reaches the wrapper, and the instance stays as it was;
  *   - every argument checked before it reaches the wrapper: the instantiationToken and the value references
