@@ -43,14 +43,32 @@ def in_import(frame):
     return False
 
 
+REDELIVER_S = 0.05  # a signal noted inside an import is raised again this much later [s]
+
+
 def _stopper(received):
-    """The handler: notes the signal in ``received``; raises _Stop unless inside an import (module doc)."""
+    """The handler: notes the signal in ``received``; raises _Stop unless inside an import (module doc).
+
+    Noted inside an import while the command runs (a command's own imports: Dask, pandas), the signal is
+    raised again ``REDELIVER_S`` later (SIGALRM), as often as it takes the import to end, so that it stops
+    the command instead of being lost (issue 31, item 7: a sweep stopped 1 s after its start ran to its end).
+    """
     def stop(signum, frame):
         received.append(signum)
         if not in_import(frame):
             raise _Stop(signum)
+        signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
 
     return stop
+
+
+def _redeliver(received):
+    """The SIGALRM handler of ``_stopper``: the first noted signal raised again, to whoever handles it now."""
+    def again(signum, frame):
+        if received:
+            signal.raise_signal(received[0])
+
+    return again
 
 
 def _unraisable_hook(previous):
@@ -101,6 +119,7 @@ def main():
     received = []
     for signum in SIGNALS:
         signal.signal(signum, _stopper(received))
+    signal.signal(signal.SIGALRM, _redeliver(received))
     previous_hook = sys.unraisablehook
     sys.unraisablehook = _unraisable_hook(previous_hook)
     status = None
@@ -114,6 +133,7 @@ def main():
         finally:
             for signum in SIGNALS:  # done (or stopped): a later signal changes nothing
                 signal.signal(signum, signal.SIG_IGN)
+            signal.setitimer(signal.ITIMER_REAL, 0)
             sys.unraisablehook = previous_hook
     except KeyboardInterrupt as stop:  # came before the command handles signals, or after it returned
         if status is None:

@@ -318,19 +318,16 @@ def _cmd_sample(args):
 
 
 def _floquet_settings(args):
-    """{'Component.name': value} of --set (and --model-error scales the controller's arm unless --set gives it)."""
-    from ..scenario.values import parse_value
+    """{'Component.name': value} of --set: names, types, the 32-bit range and min/max checked by the rule of every
+    other command (``scenario.values``) against the models' parameter tables (``scenario.tables``)."""
+    from ..scenario.tables import model_tables
+    from ..scenario.values import Setting, check_value, parse_assignment
 
+    models = model_tables()
     out = {}
     for text in args.set:
-        key, eq, raw = text.partition("=")
-        comp, dot, name = key.strip().partition(".")
-        if not eq or not dot or comp not in ("Plant", "Human", "Controller") or not name:
-            raise UserError(f"--set {text}: expected Plant.p=V, Human.p=V or Controller.p=V")
-        try:
-            out[key.strip()] = parse_value(raw)
-        except ValueError:
-            raise UserError(f"--set {text}: {raw!r} is not a number") from None
+        key, value = parse_assignment(text, models, "--set")
+        out[key] = check_value(key, Setting(value, f"--set {text}", True), models.fmus[key.partition(".")[0]])
     return out
 
 
@@ -403,6 +400,13 @@ def _cmd_floquet(args):
             status = 1 if b.verdict == "unstable over the range" else 0
     except KeyError as exc:  # split_parameters: an unknown name
         raise UserError(f"--set: {exc.args[0]}") from None
+    except ArithmeticError as exc:  # a loop that leaves its bounds at once (--mass 1e308): the value given is at fault
+        from comanip.plant.errors import Error
+
+        if not isinstance(exc, Error):
+            raise
+        given = f"--mass {mass:g}" if args.mass_range is None else f"--mass-range {lo:g} {hi:g}"
+        raise UserError(f"{given}: the loop cannot be linearised there ({exc})") from None
     except ValueError as exc:  # a pose out of reach (ParameterError is a ValueError too: the CLI names it)
         from comanip.plant.validation import ParameterError
 

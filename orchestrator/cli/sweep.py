@@ -73,11 +73,10 @@ def _require(*modules):
 
 
 def _sweep(args):
-    from ..sweep.runner import DEFAULT_RECYCLE_AFTER, SweepError, SweepOptions, run_sweep
+    from ..sweep.runner import DEFAULT_RECYCLE_AFTER, SweepError, SweepOptions, check_workers, run_sweep
     from ..sweep.spec import SpecError, load_spec
 
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers {args.workers}: must be an integer >= 1")
+    check_workers(args.workers, "--workers")
     if args.workers is not None and args.scheduler:
         raise UserError("--workers is for the local cluster; with --scheduler the cluster's workers run the sweep")
     if args.recycle_after is not None and args.recycle_after < 0:

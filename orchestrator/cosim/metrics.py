@@ -66,7 +66,8 @@ def cycle_indices(result, T, T0):
     h = np.median(np.diff(t[:-1])) if len(t) > 2 else (t[-1] - t[0] if len(t) == 2 and t[-1] > t[0] else T)
     n_T, n_T0 = int(round(T / h)), int(round(T0 / h))
     full = (len(t) - 1) // n_T
-    starts = np.arange(full) * n_T
+    # no full cycle: no index to make (n_T beyond a C long, e.g. T = 1e300 s, would overflow np.arange's product)
+    starts = np.arange(full) * n_T if full else np.zeros(0, dtype=np.int64)
     return starts, starts + n_T0, n_T
 
 

@@ -27,12 +27,19 @@ from ...plant.time_grid import MAX_STEPS_PER_CALL, STEP_RTOL, TIME_RTOL, points_
 from ..errors import UserError
 from .values import FMU_DEFAULT, Setting, check_value, parse_assignment, start_value
 
-__all__ = ["MODES", "MAX_STEPS", "MAX_SAMPLES_PER_STEP", "MAX_TABLE_BYTES", "STEP_RTOL", "TIME_RTOL", "RunRequest",
+__all__ = ["MODES", "CLI_NAMES", "PYTHON_NAMES", "MAX_STEPS",
+           "MAX_SAMPLES_PER_STEP", "MAX_TABLE_BYTES", "STEP_RTOL", "TIME_RTOL", "RunRequest",
            "Plan", "parse_duration", "check_request", "experiment", "output_every", "result_columns",
            "max_table_bytes", "check_table", "system_settings", "ssv_settings", "request_settings",
-           "resolve_settings", "choose_modes", "check_connections", "make_plan", "whole_steps", "SCHEMES"]
+           "resolve_settings", "check_cycle_steps", "choose_modes", "check_connections", "make_plan", "whole_steps",
+           "SCHEMES"]
 
 MODES = {"es": 1, "baseline": 0}  # mode name -> Controller.mode
+# RunRequest's fields as the command line names them (its flags), and as the Python API does (its keywords)
+CLI_NAMES = {"mode": "--mode", "stop_time": "--stop-time", "step": "--step", "scheme": "--scheme",
+             "output_every": "--output-every", "output_interval": "--output-interval", "output_file": "--output-file",
+             "ssv": "--ssv"}
+PYTHON_NAMES = {key: key for key in CLI_NAMES}
 SCHEMES = ("gauss-seidel", "jacobi")
 MAX_STEPS = 10**9  # macro steps in one run (10^5 steps take ~2 s here)
 # The result table (float64, rows x columns) is held in memory during the run: at most a quarter of the
@@ -65,6 +72,12 @@ class RunRequest:
     output_every: int = None  # record every N-th macro step
     output_interval: object = None
     output_file: Path = None  # the CSV of a single mode (comanip run's --output-file)
+    # how messages name each field: as the caller wrote it (the CLI's flags; the Python API's keywords: PYTHON_NAMES)
+    names: dict = field(default_factory=lambda: dict(CLI_NAMES))
+
+    def name(self, key):
+        """How the caller spells the field ``key`` ('stop_time' -> '--stop-time' on the command line)."""
+        return self.names.get(key, key)
 
 
 @dataclass
@@ -141,19 +154,21 @@ def _finite(option, value, what):
 
 
 def check_request(request):
-    """The numbers of a request alone (before the system is read)."""
-    _finite("--stop-time", request.stop_time, "seconds")
-    _finite("--step", request.step, "seconds")
+    """The numbers of a request alone (before the system is read); messages name the fields as the caller does."""
+    n = request.name
+    _finite(n("stop_time"), request.stop_time, "seconds")
+    _finite(n("step"), request.step, "seconds")
     if request.stop_time is not None and request.stop_time <= 0:
-        raise UserError(f"--stop-time {request.stop_time:g}: must be > 0 s")
+        raise UserError(f"{n('stop_time')} {request.stop_time:g}: must be > 0 s")
     if request.step is not None and request.step <= 0:
-        raise UserError(f"--step {request.step:g}: must be > 0 s")
+        raise UserError(f"{n('step')} {request.step:g}: must be > 0 s")
     if request.output_every is not None and request.output_every < 1:
-        raise UserError(f"--output-every {request.output_every}: must be an integer >= 1 (record every N-th step)")
+        raise UserError(f"{n('output_every')} {request.output_every}: must be an integer >= 1 (record every N-th "
+                        "step)")
     if request.mode not in (None, "both", *MODES):
-        raise UserError(f"--mode {request.mode}: es, baseline or both")
+        raise UserError(f"{n('mode')} {request.mode}: es, baseline or both")
     if request.scheme not in (None, *SCHEMES):
-        raise UserError(f"--scheme {request.scheme}: gauss-seidel or jacobi")
+        raise UserError(f"{n('scheme')} {request.scheme}: gauss-seidel or jacobi")
 
 
 def whole_steps(span, h):
@@ -236,23 +251,28 @@ def check_table(n_steps, every, columns, stop_from, every_option="--output-every
                         f"{_bytes(MAX_TABLE_BYTES)}): {fewer}shorten the run")
 
 
-def output_every(every, interval, step, n_steps):
-    """Record every N-th macro step: ``every`` (--output-every N), or ``interval`` (--output-interval, seconds)."""
+def output_every(every, interval, step, n_steps, names=None):
+    """Record every N-th macro step: ``every`` (--output-every N), or ``interval`` (--output-interval, seconds).
+
+    ``names``: how messages name the two ({'output_every': ..., 'output_interval': ...}; default the CLI's flags).
+    """
+    names = names or CLI_NAMES
+    by_every, by_interval = names["output_every"], names["output_interval"]
     if interval is not None:
-        seconds = parse_duration(interval, "--output-interval")
+        seconds = parse_duration(interval, by_interval)
         k = whole_steps(seconds, step)
         if k is None:
-            raise UserError(f"--output-interval {interval}: must be a whole multiple of the step "
-                            f"h = {step:g} s (or use --output-every N steps)")
+            raise UserError(f"{by_interval} {interval}: must be a whole multiple of the step "
+                            f"h = {step:g} s (or use {by_every} N steps)")
         if k > n_steps:
-            raise UserError(f"--output-interval {interval}: longer than the run ({n_steps} steps of "
-                            f"{step:g} s); to record every N-th step use --output-every N")
+            raise UserError(f"{by_interval} {interval}: longer than the run ({n_steps} steps of "
+                            f"{step:g} s); to record every N-th step use {by_every} N")
         if every is not None and every != k:
-            raise UserError(f"--output-interval {interval} is {k} steps, --output-every {every}: give one of them")
+            raise UserError(f"{by_interval} {interval} is {k} steps, {by_every} {every}: give one of them")
         every = k
     every = every or 1
     if every > n_steps:
-        raise UserError(f"--output-every {every}: more than the run's {n_steps} steps")
+        raise UserError(f"{by_every} {every}: more than the run's {n_steps} steps")
     return every
 
 
@@ -312,7 +332,7 @@ def request_settings(request, system):
     """{'C.name': Setting} of a request: its SSV files in order, start_values, set, parameters."""
     out = {}
     for ssv in request.ssv:
-        out.update(ssv_settings(system, ssv))
+        out.update(ssv_settings(system, ssv, request.name("ssv")))
     pairs = [(f"{n}={v}", f"--start-values {n} {v}", "--start-values") for n, v in request.start_values]
     pairs += [(text, f"--set {text}", "--set") for text in request.set]
     for text, source, option in pairs:
@@ -362,6 +382,27 @@ def _sampling_step(settings, fmus, step, step_given, shown, step_option="--step"
     return notes
 
 
+def check_cycle_steps(settings, fmus, step):
+    """A controller's cycle T [s] (its Real parameter ``T``) is at most ``MAX_STEPS`` macro steps of ``step`` [s].
+
+    A longer cycle never completes in a run (a run has at most ``MAX_STEPS`` steps), and its count of steps does
+    not fit the metrics' row indices: ``Controller.T=1e300`` raised an OverflowError after es.csv was written
+    (issue 31, item 6).  Refused here, before any FMU is instantiated, naming where the value came from.
+    """
+    for comp, fmu in fmus.items():
+        v = fmu.variables.get("T")
+        if not fmu.samples_at_h() or v is None or v.causality != "parameter" or v.type != "Real":
+            continue
+        key = f"{comp}.T"
+        s = settings.get(key)
+        T = s.value if s is not None else start_value(v)
+        if isinstance(T, (int, float)) and math.isfinite(T) and T / step > MAX_STEPS:
+            where = s.source if s is not None else FMU_DEFAULT
+            raise UserError(f"{where}: {key} = {T:g} s is {T / step:.3g} macro steps of {step:g} s, more than "
+                            f"{MAX_STEPS:.0e}: a cycle that no run completes (a run has at most {MAX_STEPS:.0e} "
+                            "steps)")
+
+
 def resolve_settings(system, fmus, shown, layers, step, step_given, base=None, step_option="--step"):
     """(settings, notes): the system's values (``base``: ``system_settings``) with ``layers`` ({'C.name':
     Setting} each, in order) over them, every value checked against its FMU, the controller's h derived."""
@@ -372,6 +413,7 @@ def resolve_settings(system, fmus, shown, layers, step, step_given, base=None, s
     for key, s in settings.items():
         s.value = check_value(key, s, fmus[key.partition(".")[0]], connected)
     notes = _sampling_step(settings, fmus, step, step_given, shown, step_option)
+    check_cycle_steps(settings, fmus, step)
     return settings, notes
 
 
@@ -429,23 +471,25 @@ def make_plan(request, opened, on_build=None):
 
     check_request(request)
     system, shown, show = opened.system, opened.shown, opened.show
-    start, stop, step, n_steps = experiment(system, shown, request.stop_time, request.step)
-    every = output_every(request.output_every, request.output_interval, step, n_steps)
+    n = request.name
+    start, stop, step, n_steps = experiment(system, shown, request.stop_time, request.step, n("stop_time"), n("step"))
+    every = output_every(request.output_every, request.output_interval, step, n_steps, request.names)
     scheme = request.scheme or system.scheme or "gauss-seidel"
     base = system_settings(system, shown, show)  # a binding that names no component: before anything is built
     layer = request_settings(request, system)
     fmus = describe_fmus(system, show, on_build)
     check_connections(system, fmus, shown)
-    stop_from = f"--stop-time {stop:g}" if request.stop_time is not None else f"{shown}: stopTime {stop:g}"
-    check_table(n_steps, every, result_columns(fmus), stop_from)
-    settings, notes = resolve_settings(system, fmus, shown, [layer], step, request.step is not None, base)
+    stop_from = f"{n('stop_time')} {stop:g}" if request.stop_time is not None else f"{shown}: stopTime {stop:g}"
+    check_table(n_steps, every, result_columns(fmus), stop_from, n("output_every"))
+    settings, notes = resolve_settings(system, fmus, shown, [layer], step, request.step is not None, base,
+                                       n("step"))
     modes, mode_key, note = choose_modes(request.mode, system, settings, fmus)
     notes = ([note] if note else []) + notes
     csv_names = {m: f"{m}.csv" for m in modes}
     if request.output_file is not None:
         if len(modes) > 1:
-            raise UserError(f"--output-file {request.output_file}: one CSV is one mode; add --mode es or --mode "
-                            "baseline (or use --out DIR for both)")
+            raise UserError(f"{n('output_file')} {request.output_file}: one CSV is one mode; add --mode es or "
+                            "--mode baseline (or use --out DIR for both)")
         csv_names = {modes[0]: Path(request.output_file).name}
     return Plan(system, start, stop, step, n_steps, every, scheme, modes, csv_names, settings, fmus, mode_key,
                 notes, list(request.ssv))

@@ -16,7 +16,7 @@ It raises ``UserError`` (a bad value or file, one line) before anything runs, an
 
 from dataclasses import dataclass, field
 
-from .plan import MODES, RunRequest, make_plan
+from .plan import MODES, PYTHON_NAMES, RunRequest, make_plan
 from .system import open_system
 
 __all__ = ["Outcome", "simulate", "master_options", "cycle_settings", "run_metrics", "run_mode"]
@@ -83,13 +83,18 @@ def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv
     native: True for the native C twins of comanip's FMUs, or the component names that take theirs
     (docs/native-twins.md; comanip's own system only).
     """
-    if mode not in (None, "both", *MODES):
-        from ..errors import UserError
+    from ..errors import UserError
+    from . import arguments as a
 
-        raise UserError(f"mode {mode!r}: es, baseline or both")
-    request = RunRequest(mode=mode, stop_time=stop_time, step=step, scheme=scheme, ssv=list(ssv),
-                         parameters=dict(parameters or {}), output_every=output_every)
-    with open_system(ssp, option="ssp", native=native) as opened:
+    if mode not in (None, "both", *MODES):
+        raise UserError(f"mode={mode!r}: 'es', 'baseline' or 'both'")
+    if scheme is not None and not isinstance(scheme, str):
+        raise UserError(f"scheme={scheme!r}: 'gauss-seidel' or 'jacobi'")
+    request = RunRequest(mode=mode, stop_time=a.real_number("stop_time", stop_time), step=a.real_number("step", step),
+                         scheme=scheme, ssv=a.paths("ssv", ssv),
+                         parameters=a.parameter_values("parameters", parameters),
+                         output_every=a.integer("output_every", output_every), names=dict(PYTHON_NAMES))
+    with open_system(a.path("ssp", ssp), option="ssp", native=native) as opened:
         plan = make_plan(request, opened)
         outcome = Outcome(plan)
         for m in plan.modes:

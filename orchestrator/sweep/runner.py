@@ -46,9 +46,14 @@ from .table import (
     write_table,
 )
 
-__all__ = ["SweepOptions", "Plan", "prepare", "run_sweep", "execute", "SweepError", "DEFAULT_RECYCLE_AFTER"]
+__all__ = ["SweepOptions", "Plan", "prepare", "run_sweep", "execute", "SweepError", "DEFAULT_RECYCLE_AFTER",
+           "WORKERS_PER_CORE", "usable_cores", "max_workers", "check_workers"]
 
 DEFAULT_RECYCLE_AFTER = 50  # points per worker process before its nanny restarts it
+# A local cluster has at most this many worker processes per core this process may use: more only compete for
+# the cores (each point is one thread of CPU work), and their start and their stop take seconds each
+# (--workers 1000 on 2 cores: ~100 s to stop, 126 tracebacks; issue 31, item 8).
+WORKERS_PER_CORE = 2
 WORKER_WAIT_S = 120.0  # how long to wait for the first worker of a cluster
 MAX_LOST = 3  # a point whose worker vanished this often while it was in flight is recorded as failed
 # The local cluster's workers wake their event loop less often.  Each wake-up takes the GIL from the point
@@ -128,6 +133,7 @@ def prepare(spec, options):
     """
     from ..scenario.plan import (
         check_connections,
+        check_cycle_steps,
         check_table,
         experiment,
         resolve_settings,
@@ -184,6 +190,8 @@ def prepare(spec, options):
                                                            if key in a.scale else ")") if a.name != key else ""
                 setting = Setting(value, f"{spec.path}: axis point {i}{how}", True)
                 assigned[key] = params[key] = check_value(key, setting, fmus[key.partition(".")[0]], connected)
+            check_cycle_steps({**settings, **{k: Setting(v, f"{spec.path}: axis point {i}", True)
+                                              for k, v in assigned.items()}}, fmus, step)
             if "Controller" in system.components and "Controller.mode" not in spec.fixed:
                 params["Controller.mode"] = MODES[run_settings["mode"]]
             tasks.append({"point": i, "params": params, "scheme": run_settings["scheme"], "stop_time": stop,
@@ -357,7 +365,31 @@ def _on_sigterm(signum, frame):
     raise Interrupted(signum)  # like Ctrl-C; the command exits 128 + 15
 
 
-def _client(options, stream, scratch=None):
+def usable_cores():
+    """The cores this process may run on (its CPU affinity; the machine's count where there is none)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def max_workers():
+    """The most worker processes a local cluster may have: ``WORKERS_PER_CORE`` per usable core."""
+    return WORKERS_PER_CORE * usable_cores()
+
+
+def check_workers(workers, option="workers"):
+    """``workers`` (None: one per core) checked against ``max_workers``; a UserError naming ``option``."""
+    from ..errors import UserError
+
+    if workers is None:
+        return None
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UserError(f"{option} {workers!r}: must be an integer >= 1")
+    if workers > max_workers():
+        raise UserError(f"{option} {workers}: at most {max_workers()} worker processes ({WORKERS_PER_CORE} per core "
+                        f"of the {usable_cores()} this process may use)")
+    return workers
+
+
+def _client(options, stream, scratch=None, points=None):
     """(client, cluster): of --scheduler (cluster None), or of a LocalCluster whose workers keep every file they
     make in ``scratch`` (Dask's scratch space, and TMPDIR: the FMUs they extract, the system's folder)."""
     from distributed import Client, LocalCluster
@@ -370,7 +402,9 @@ def _client(options, stream, scratch=None):
         return client, None
     import dask
 
-    n = options.workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
+    n = check_workers(options.workers, "--workers") or usable_cores()
+    if points is not None:  # no more processes than points to compute: the others would only start and stop
+        n = max(1, min(n, points))
     level = os.environ.get(LOG_ENV, "CRITICAL").upper()
     where, config = {}, dict(WORKER_CONFIG)  # the nannies hand the configuration to the worker processes
     if scratch is not None:
@@ -378,12 +412,52 @@ def _client(options, stream, scratch=None):
         os.makedirs(tmp, exist_ok=True)
         where = {"local_directory": scratch, "env": {"TMPDIR": tmp}}  # the nannies and workers
         config["temporary-directory"] = scratch  # the scheduler's own dask-scratch-space
-    with warnings.catch_warnings(), dask.config.set(config):
-        warnings.filterwarnings("ignore", message="Port .* is already in use")  # the HTTP endpoint moves off 8787
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL),
-                               **where)
-    return Client(cluster), cluster
+    from distributed.deploy.spec import SpecCluster
+
+    before = set(SpecCluster._instances)
+    try:
+        with warnings.catch_warnings(), dask.config.set(config):
+            warnings.filterwarnings("ignore", message="Port .* is already in use")  # the HTTP endpoint moves off 8787
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL),
+                                   **where)
+    except BaseException:  # Ctrl-C, SIGTERM or a failure while the nannies start (issue 31, item 7)
+        for half_started in set(SpecCluster._instances) - before:
+            _close_quietly(half_started)
+        raise
+    try:
+        return Client(cluster), cluster
+    except BaseException:
+        _close_quietly(cluster)
+        raise
+
+
+def _close_quietly(cluster):
+    """Close a local cluster that may be half started, saying nothing; Dask's own atexit hook then leaves it alone.
+
+    Stopped while its nannies start, ``LocalCluster`` has no object to hand back, and Dask's atexit hook
+    (``close_clusters``) would close it at exit with 30-50 lines of "Exception ignored in atexit callback ...
+    AssertionError: Status.init" and "Nanny failed to start": closed here, its worker processes ended, and
+    marked so that the hook skips it.
+    """
+    cluster.shutdown_on_close = False  # distributed.deploy.spec.close_clusters skips it
+    # the nannies' start-up tasks fail as the cluster closes ("Task exception was never retrieved ... Nanny
+    # failed to start"): the command is ending with its own line, asyncio's report of them is noise
+    logging.getLogger("asyncio").disabled = True
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            cluster.close(timeout=10)
+        except BaseException:  # a nanny still starting fails the close's assertion: end its process below
+            pass
+        for worker in list(getattr(cluster, "workers", {}).values()):
+            process = getattr(getattr(worker, "process", None), "process", None)  # Nanny -> WorkerProcess -> process
+            try:
+                if process is not None and process.is_alive():
+                    process.terminate()
+                    process.join(5)
+            except BaseException:
+                pass
 
 
 def execute(plan, todo, options, on_row, stream=None, hooks=None):
@@ -415,7 +489,7 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
     # SIGTERM: a worker killed by its nanny runs no clean-up of its own)
     scratch = None if options.scheduler else tempfile.mkdtemp(prefix="comanip_sweep_cluster_")
     try:
-        client, cluster = _client(options, stream, scratch)
+        client, cluster = _client(options, stream, scratch, len(todo))
         try:
             client.wait_for_workers(1, timeout=WORKER_WAIT_S)
         except TimeoutError:

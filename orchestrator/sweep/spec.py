@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import UserError
+from .table import BOOKKEEPING
 
 __all__ = ["SpecError", "Axis", "Spec", "load_spec", "parse_spec", "SETTING_AXES", "MODES", "SCHEMES",
            "MAX_POINTS", "MAX_SPEC_BYTES"]
@@ -280,6 +281,9 @@ def parse_spec(text, path=Path("spec.toml")):
         raise SpecError(f"{where}: no [[axis]]: a sweep needs at least one axis")
     for i, raw in enumerate(axes):
         spec.axes.append(_axis(raw, f"{where}: axis {i + 1}"))
+        grid = math.prod(len(a.values) for a in spec.grid_axes)  # so far (the samples count later)
+        if grid > MAX_POINTS:  # refused before the next axis is built
+            raise SpecError(f"{where}: axis {spec.axes[-1].name}: {grid} points so far: at most {MAX_POINTS}")
     _check_axes(spec, where)
     sampling = data.get("sampling")
     if spec.sampled_axes:
@@ -297,6 +301,8 @@ def parse_spec(text, path=Path("spec.toml")):
         spec.n = _number(sampling["n"], f"{where}: [sampling] n", integer=True)
         if spec.n < 1:
             raise SpecError(f"{where}: [sampling] n = {spec.n}: must be >= 1")
+        if spec.n > MAX_POINTS:  # refused before a sample is drawn
+            raise SpecError(f"{where}: [sampling] n = {spec.n}: at most {MAX_POINTS} points in a sweep")
         spec.seed = _number(sampling.get("seed", 0), f"{where}: [sampling] seed", integer=True)
     elif sampling is not None:
         raise SpecError(f"{where}: [sampling] given but no axis has a range")
@@ -313,6 +319,9 @@ def _axis(raw, where):
     if not isinstance(name, str) or not name.strip():
         raise SpecError(f"{where}: name: expected \"Component.parameter\", a name with scale/set, mode or scheme")
     where = f"{where.rpartition(':')[0]}: axis {name}"
+    if name in BOOKKEEPING or name.startswith("metric."):  # a column of the table's own (issue 31, item 9)
+        raise SpecError(f"{where}: the name is one of the table's own columns ({', '.join(BOOKKEEPING)}, "
+                        "metric.*): give the axis another name")
     kinds = [k for k in ("values", "grid", "range") if k in raw]
     if len(kinds) != 1:
         raise SpecError(f"{where}: give exactly one of values = [...], grid = {{start, stop, num}}, "
@@ -372,6 +381,8 @@ def _grid(grid, where):
     spacing = grid.get("spacing", "linear")
     if num < 1 or (num == 1 and start != stop):
         raise SpecError(f"{where}: grid num = {num}: must be >= 2 (1 only with start = stop)")
+    if num > MAX_POINTS:  # refused before a value of it is made (10^12 values: gigabytes, minutes)
+        raise SpecError(f"{where}: grid num = {num}: at most {MAX_POINTS} points in a sweep")
     if spacing not in ("linear", "log"):
         raise SpecError(f"{where}: grid spacing = {spacing!r}: allowed linear, log")
     if num == 1:

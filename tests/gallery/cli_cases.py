@@ -297,6 +297,62 @@ _SAFE = [
     _case("build-onto-a-full-disk", ["build", "--out", "full/fmus", "--force"], ["No space left on device"],
           absent=[], setup="full-disk-filled", outputs=["full"]),
 ]
+
+# ------------------------------------------------------------------ the hostile round's limits (issue 31, items 6-9)
+def _axis_spec(axis):
+    return f'stop_time = 0.01\n[[axis]]\n{axis}\n'
+
+
+_HOSTILE = [
+    # item 6: a cycle that no run completes (an OverflowError after es.csv was written), refused before any work
+    _case("run-cycle-of-1e300-seconds", _run(*SHORT, "--set", "Controller.T=1e300"),
+          ["--set Controller.T=1e300", "Controller.T = 1e+300 s", "no run completes"]),
+    _case("run-cycle-of-1e20-seconds", _run(*SHORT, "--set", "Controller.T=1e20"),
+          ["--set Controller.T=1e20", "more than 1e+09"]),
+    _case("sweep-cycle-of-1e300-seconds", _sweep("--out", "out/t.parquet"),
+          ["Controller.T = 1e+300 s", "no run completes"], absent=["out/t.parquet"],
+          files={"s.toml": _axis_spec('name = "Controller.T"\nvalues = [1e300]')}),
+    # item 6: design floquet's mass and --set, checked by the rule of every other command
+    _case("floquet-mass-1e308", ["design", "floquet", "--mass", "1e308"], ["--mass 1e+308", "cannot be linearised"],
+          absent=[]),
+    _case("floquet-set-unknown-parameter", ["design", "floquet", "--set", "Controller.gain=1"],
+          ["--set Controller.gain=1", "no parameter 'gain'"], absent=[]),
+    _case("floquet-set-real-given-a-boolean", ["design", "floquet", "--set", "Controller.Phi=true"],
+          ["--set Controller.Phi=true", "is a Real"], absent=[]),
+    _case("floquet-set-integer-given-a-fraction", ["design", "floquet", "--set", "Controller.p=2.5"],
+          ["--set Controller.p=2.5", "is an Integer"], absent=[]),
+    _case("floquet-set-beyond-int32", ["design", "floquet", "--set", "Plant.substeps=3000000000"],
+          ["--set Plant.substeps=3000000000", "32-bit"], absent=[]),
+    _case("floquet-set-out-of-range", ["design", "floquet", "--set", "Controller.p=9"],
+          ["--set Controller.p=9", "[1, 5]"], absent=[]),
+    _case("floquet-set-unknown-component", ["design", "floquet", "--set", "Robot.l1=1"],
+          ["--set Robot.l1=1", "no component 'Robot'"], absent=[]),
+    # item 8: sizes refused before anything is built
+    _case("sweep-grid-of-10-to-the-12-points", _sweep("--out", "out/t.parquet"),
+          ["grid num = 1000000000000", "at most 1000000"], absent=["out"],
+          files={"s.toml": _axis_spec('name = "Plant.m_final"\ngrid = {start = 1, stop = 4, num = 1000000000000}')}),
+    _case("sweep-samples-10-to-the-12", _sweep("--out", "out/t.parquet"),
+          ["[sampling] n = 1000000000000", "at most 1000000"], absent=["out"],
+          files={"s.toml": _axis_spec('name = "Plant.m_final"\nrange = [5.0, 50.0]')
+                 + '[sampling]\nmethod = "lhs"\nn = 1000000000000\n'}),
+    _case("sweep-grids-whose-product-is-too-large", _sweep("--out", "out/t.parquet"),
+          ["axis Plant.m_tau", "points so far: at most 1000000"], absent=["out"],
+          files={"s.toml": _axis_spec('name = "Plant.m_final"\ngrid = {start = 1, stop = 4, num = 1000000}')
+                 + '[[axis]]\nname = "Plant.m_tau"\nvalues = [1.0, 2.0]\n'}),
+    _case("sweep-workers-beyond-the-cores", ["sweep", "s.toml", "--workers", "1000", "--no-progress", "--out",
+                                             "out/t.parquet"], ["--workers 1000", "at most", "per core"],
+          absent=["out"], files={"s.toml": _SPEC}),
+    # item 9: axis names that are the table's own columns
+    _case("sweep-axis-named-point", _sweep("--out", "out/t.parquet"), ["axis point", "the table's own columns"],
+          absent=["out"], files={"s.toml": _axis_spec('name = "point"\nset = ["Plant.m_final"]\nvalues = [5.0]')}),
+    _case("sweep-axis-named-status", _sweep("--out", "out/t.parquet"), ["axis status", "the table's own columns"],
+          absent=["out"], files={"s.toml": _axis_spec('name = "status"\nscale = ["Plant.m_final"]\n'
+                                                      'values = [1.0, 2.0]')}),
+    _case("sweep-axis-named-like-a-metric-column", _sweep("--out", "out/t.parquet"),
+          ["axis metric.x", "the table's own columns"], absent=["out"],
+          files={"s.toml": _axis_spec('name = "metric.x"\nset = ["Plant.m_final"]\nvalues = [5.0]')}),
+]
+_SAFE += _HOSTILE
 for _c in _SAFE:
     _c.setdefault("notes", _SWEEP_NOTES if _c["argv"][0] == "sweep" else ())
 CASES += _SAFE
