@@ -39,7 +39,7 @@ def test_a_sweep_stopped_while_its_cluster_starts_says_one_line(fmus, tmp_path, 
     out, err = proc.communicate(timeout=180)
     assert proc.returncode == 130, err
     lines = [line for line in err.splitlines() if line.strip()]
-    stopped = ("comanip sweep: interrupted by SIGINT", "comanip: interrupted by SIGINT")  # (the latter: modules loading)
+    stopped = ("comanip sweep: interrupted by SIGINT", "comanip: interrupted by SIGINT")  # latter: still loading
     assert lines and lines[-1].startswith(stopped), err
     assert all(line.startswith("sweep: ") for line in lines[:-1]), err  # its own progress lines, nothing of Dask's
     assert "Traceback" not in err and "Exception ignored" not in err and "Nanny" not in err, err
