@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, arm_constants, check_regular
 from ..plant.errors import Error
 from ..plant.faults import FAULT_DIVERGED, FAULT_INPUT
+from ..plant.time_grid import MACRO_STEP
 from ..plant.validation import (
     ParameterError,
     check_gains,
@@ -91,7 +92,7 @@ class ControllerParams:
     Phi: float = 3.0
     M_min: float = 10.0
     M_max: float = 50.0
-    h: float = 1e-4
+    h: float = MACRO_STEP
     mode: int = MODE_ES
     delay_steps: int = 0
     F_H_max: float = 100.0

@@ -6,6 +6,7 @@ Each entry: name -> (default, unit, description).
 """
 
 from ..plant.parameters import ARM_PARAMETERS, make_arm, merged
+from ..plant.time_grid import MACRO_STEP
 from ..plant.validation import require_integer
 from .controller import MAX_DELAY_STEPS, ControllerParams, EstimateScaleController
 
@@ -33,7 +34,7 @@ CONTROLLER_PARAMETERS = dict(
     Phi=(3.0, "1", "wanted average amplification of the human force"),
     M_min=(10.0, "kg", "smallest load mass the gains must cover"),
     M_max=(50.0, "kg", "largest load mass the gains must cover"),
-    h=(1e-4, "s", "macro step at which the controller samples (fixed)"),
+    h=(MACRO_STEP, "s", "macro step at which the controller samples (fixed)"),
     mode=(1, "1", "0: compensation only (H + LC), 1: estimate/scale (E/S)"),
     delay_steps=(DEFAULT_DELAY_STEPS, "1", "the host's extra delay between this output and the plant, in macro "
                  "steps: 0 Gauss-Seidel with the controller before the plant (comanip run), 1 Jacobi-like hosts "

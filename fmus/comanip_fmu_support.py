@@ -697,7 +697,7 @@ class ComanipSlave(Fmi2Slave):
     """
 
     author = "comanip"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-4)
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=time_grid.MACRO_STEP)
     log_categories = {**Fmi2Slave.log_categories,
                       **{faults.log_category(f): text for f, text in faults.DESCRIPTIONS.items()}}
     PARAMETERS = {}  # name -> (default, unit, description)

@@ -55,7 +55,7 @@ class ComanipHuman(Fmi3Slave):
     def initialise(self):
         self.x_d, self.y_d = self.x, self.y  # until the first step: the load where it is
         self.F_H_x = self.F_H_y = 0.0
-        self.core = self._make(1e-4)
+        self.core = self._make(support.time_grid.MACRO_STEP)  # until the first step gives h
 
     def step_outputs(self, current_time, step_size, x, y):
         core = self.core

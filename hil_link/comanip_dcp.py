@@ -22,6 +22,7 @@ import time
 import xml.etree.ElementTree as ET
 from fractions import Fraction
 
+from ..plant.time_grid import MACRO_STEP
 from .comanip_v1 import DEFAULT_PORT, LinkError, check_link_parameters
 from .dcp import dcpx
 from .dcp.constants import DataType, OpMode
@@ -71,7 +72,7 @@ def _units_element(units):
     return root
 
 
-def controller_description(inputs, outputs, h=1e-4, host="127.0.0.1", port=DEFAULT_PORT, mode=1, delay_steps=1):
+def controller_description(inputs, outputs, h=MACRO_STEP, host="127.0.0.1", port=DEFAULT_PORT, mode=1, delay_steps=1):
     """The SlaveDescription of ``comanip target --dcp`` (``docs/dcp-profile.md`` §12).
 
     Parameters

@@ -83,7 +83,7 @@ FMU_SPECS = {
     # (hil_link: comanip v1 or DCP); the remote controller's state cannot be saved and restored
     "ComanipBridge": FmuSpec("ComanipBridge", "comanip_bridge.py",
                              ("hil_link", "controller/interface.py", "plant/faults.py", "plant/time_grid.py",
-                              "plant/errors.py"),
+                              "plant/errors.py", "plant/xmlsafe.py"),
                              False, False),
 }
 

@@ -15,6 +15,7 @@ x_d(t) is a minimum-jerk move from the load's position at the first sample by
 import math
 from dataclasses import dataclass
 
+from .time_grid import MACRO_STEP
 from .validation import check_human, check_step, require_finite
 
 __all__ = ["HumanParams", "HumanOperator", "minimum_jerk"]
@@ -57,7 +58,7 @@ class HumanOperator:
     first sample).
     """
 
-    def __init__(self, params=HumanParams(), h=1e-4, t_start=0.0):
+    def __init__(self, params=HumanParams(), h=MACRO_STEP, t_start=0.0):
         self.params = params
         self.h = check_step(h)
         self.t_start = t_start

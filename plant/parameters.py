@@ -12,6 +12,7 @@ from .arm import ArmParams
 from .human import HumanOperator, HumanParams
 from .integrator import MAX_SUBSTEPS, ArmPlant
 from .mass_laws import ExponentialMass
+from .time_grid import MACRO_STEP
 from .validation import ParameterError
 
 __all__ = ["ARM_PARAMETERS", "PLANT_PARAMETERS", "HUMAN_PARAMETERS", "ARM_RANGES", "PLANT_RANGES", "HUMAN_RANGES",
@@ -80,7 +81,7 @@ def make_plant(values=None):
     )
 
 
-def make_human(values=None, h=1e-4, t_start=0.0):
+def make_human(values=None, h=MACRO_STEP, t_start=0.0):
     """HumanOperator from Human parameter values, sampled at h [s]."""
     v = merged(HUMAN_PARAMETERS, values or {}, "Human")
     params = HumanParams(v["K"], v["T_z"], v["T_p"], v["F_max"], v["dx_d"], v["dy_d"], v["t_move"])

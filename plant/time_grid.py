@@ -14,14 +14,22 @@ the stop time, ``Controller.h`` against the macro step).  docs/design.md, "Time 
 Standard library only (the FMUs carry it).  Times and steps in seconds.
 """
 
+# The default macro step h [s]: the paper scenario's (1e-4 s, 10 kHz), the FMUs' DefaultExperiment stepSize, the
+# controller's default sampling step, and every tool's default where none is given.  One constant: it was a
+# literal in ~15 places (issue 31, item 4).
+MACRO_STEP = 1e-4
 STEP_RTOL = 1e-9
 TIME_RTOL = 1e-6
 MAX_STEPS_PER_CALL = 1_000_000
 
 
 def steps_in(step, h):
-    """n if the communication step ``step`` [s] is a whole number n >= 1 of ``h`` [s] within STEP_RTOL, else None."""
-    n = int(round(step / h))
+    """n if the communication step ``step`` [s] is a whole number n >= 1 of ``h`` [s] within STEP_RTOL, else None
+    (also for a ratio that is not finite: a NaN step, 1e308 / 1e-4)."""
+    ratio = step / h
+    if ratio != ratio or ratio in (float("inf"), float("-inf")):
+        return None
+    n = int(round(ratio))
     return n if n >= 1 and abs(step - n * h) <= STEP_RTOL * n * h else None
 
 

@@ -10,6 +10,7 @@ import math
 
 from .errors import Error
 from .faults import FAULT_DIVERGED, FAULT_PARAMETER
+from .time_grid import STEP_RTOL
 
 __all__ = [
     "ParameterError",
@@ -103,7 +104,7 @@ def require_multiple_of_step(name, value, h):
     if not math.isfinite(ratio):  # 1e308 / 1e-4: round() would raise OverflowError, which names no parameter
         raise ParameterError(name, value, f"a whole multiple of the macro step h = {h!r} s (a finite number of steps)")
     n = round(ratio)
-    if n < 1 or abs(n * h - value) > 1e-9 * max(abs(value), h):
+    if n < 1 or abs(n * h - value) > STEP_RTOL * max(abs(value), h):  # the time grid's whole-step tolerance
         raise ParameterError(name, value, f"a whole multiple of the macro step h = {h!r} s")
     return n
 

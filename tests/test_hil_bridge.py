@@ -81,7 +81,8 @@ def test_only_the_bridge_carries_the_wire_protocol(fmus):
     for name, path in fmus.items():
         assert any(f.startswith("hil_link/") for f in _carried(path)) == (name == "ComanipBridge"), name
     assert {f for f in _carried(fmus["ComanipBridge"]) if not f.startswith("hil_link/")} == {
-        "__init__.py", "controller/interface.py", "plant/errors.py", "plant/faults.py", "plant/time_grid.py"}
+        "__init__.py", "controller/interface.py", "plant/errors.py", "plant/faults.py", "plant/time_grid.py",
+        "plant/xmlsafe.py"}
 
 
 def test_hil_ssp_is_generated_and_swaps_only_the_controller(fmus, tmp_path):

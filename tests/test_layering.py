@@ -6,7 +6,8 @@ native host unloads it).  So every import of every module, at any depth (also
 inside functions), must be of the standard library or of what the folder may
 use: ``plant/`` nothing else; ``controller/`` outside ``design/`` also
 ``plant``; ``hil_link/`` nothing else but ``plant/errors.py``
-(``comanip.Error``); ``fmus/`` pythonfmu or pythonfmu3 (each FMU carries its own: FMI 2.0 or 3.0).
+(``comanip.Error``), ``plant/time_grid.py`` and ``plant/xmlsafe.py`` (the dcpx files' XML rule);
+``fmus/`` pythonfmu or pythonfmu3 (each FMU carries its own: FMI 2.0 or 3.0).
 And the control law never imports its design tools (numpy, scipy, cvxpy).
 Every import is resolved to its absolute name under ``comanip`` (the folders are
 its sub-packages, pyproject.toml), relative ones included.
@@ -23,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 ALLOWED = {  # folder -> the packages besides the standard library its modules may import
     "plant": {"comanip.plant"},
     "controller": {"comanip.plant", "comanip.controller"},
-    "hil_link": {"comanip.hil_link", "comanip.plant.errors"},  # comanip.Error, the base of its exceptions
+    # comanip.Error (the base of its exceptions), the time grid (the default macro step), the one XML rule (dcpx)
+    "hil_link": {"comanip.hil_link", "comanip.plant.errors", "comanip.plant.time_grid", "comanip.plant.xmlsafe"},
     "fmus": {"pythonfmu", "pythonfmu3"},
 }
 

@@ -54,6 +54,7 @@ import numpy as np
 from ...plant.arm import forward_kinematics
 from ...plant.integrator import PAPER_Q0
 from ...plant.parameters import ARM_PARAMETERS, HUMAN_PARAMETERS, PLANT_PARAMETERS, make_arm, make_human, make_plant
+from ...plant.time_grid import MACRO_STEP
 from ..controller import ControllerFault
 from ..interface import CONTROLLER_OUTPUTS
 from ..parameters import make_controller, split_parameters
@@ -137,7 +138,7 @@ class LoopSpec:
     D_hat: int = 0
     s: float = 1.0
     pose: object = "target"
-    h: float = 1e-4
+    h: float = MACRO_STEP
     parameters: dict = field(default_factory=dict)
 
     def flat_parameters(self):

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ...plant.errors import Error
+from ...plant.xmlsafe import MAX_XML_BYTES, NotRegularFile, UnsafeXML, parse_xml_bytes, read_regular
 from .constants import DataType
 from .values import check_value
 
@@ -374,14 +375,16 @@ def read(source, checked=True):
         where, data = "dcpx", bytes(source)
     else:
         where = str(source)
-        try:
-            data = Path(source).read_bytes()
+        try:  # a regular file only (a FIFO or a device is refused before a byte is read), bounded in size
+            data = read_regular(Path(source), MAX_XML_BYTES)
+        except NotRegularFile as exc:
+            raise DcpxError(str(exc)) from None
         except OSError as exc:
             raise DcpxError(f"{where}: cannot read: {exc.strerror or exc}") from None
-    try:
-        root = ET.fromstring(data)
-    except ET.ParseError as exc:
-        raise DcpxError(f"{where}: not well-formed XML: {exc}") from None
+    try:  # the one XML rule (plant/xmlsafe.py): no DTD, no entities, bounded size and depth
+        root = parse_xml_bytes(data, where)
+    except UnsafeXML as exc:
+        raise DcpxError(str(exc).replace("malformed XML", "not well-formed XML")) from None
     try:
         desc = _parse(root)
     except (ValueError, TypeError, AttributeError) as exc:

@@ -27,6 +27,8 @@ SDP solver failed ("solver failed: ...").
 import json
 import sys
 
+from comanip.plant.time_grid import MACRO_STEP
+
 from .errors import UserError
 
 __all__ = ["add_parser", "parse_gains", "ssv_values"]
@@ -476,7 +478,7 @@ def add_parser(subparsers, name, help_text):
     mass(s)
     s.add_argument("--rho", type=float, default=4000.0,
                    help="wanted decay rate [1/s] (settling bound 12/rho; default 4000)")
-    s.add_argument("--step", type=float, default=1e-4, help="macro step h [s] for the sampled-loop check (1e-4)")
+    s.add_argument("--step", type=float, default=MACRO_STEP, help="macro step h [s] for the sampled-loop check (1e-4)")
     delays(s)
     s.add_argument("--max-radius", type=float, default=0.99, metavar="R",
                    help="with --delay-steps: lower rho until the sampled loop's spectral radius is below R "
@@ -492,7 +494,7 @@ def add_parser(subparsers, name, help_text):
                                    "design floquet (docs/stability.md compares both with simulation).")
     m.add_argument("--gains", default="1e5,-5", metavar="K0,..,Kp", help="estimator gains (default: 1e5,-5)")
     mass(m)
-    m.add_argument("--step", type=float, default=1e-4, metavar="H", help="macro step h [s] (default 1e-4)")
+    m.add_argument("--step", type=float, default=MACRO_STEP, metavar="H", help="macro step h [s] (default 1e-4)")
     delays(m)
     m.add_argument(
         "--arm-inertia", metavar="paper|KG[,KG]",

@@ -35,9 +35,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from comanip.plant.time_grid import MACRO_STEP
+
 __all__ = ["main"]
 
-H = 1e-4
+H = MACRO_STEP
 
 
 def _load():

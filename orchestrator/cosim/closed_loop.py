@@ -14,6 +14,7 @@ from comanip.controller.interface import CONTROLLER_OUTPUTS
 from comanip.controller.parameters import make_controller, split_parameters
 from comanip.plant.interface import HUMAN_OUTPUTS, PLANT_OUTPUTS
 from comanip.plant.parameters import make_human, make_plant
+from comanip.plant.time_grid import MACRO_STEP
 
 from .results import Result
 
@@ -29,7 +30,8 @@ def column_names():
 
 
 def simulate_closed_loop(
-    parameters=None, stop_time=1.0, h=1e-4, scheme="gauss-seidel", mode=None, output_interval=1, plant=None, human=None,
+    parameters=None, stop_time=1.0, h=MACRO_STEP, scheme="gauss-seidel", mode=None, output_interval=1, plant=None,
+    human=None,
     extra_delay=0,
 ):
     """Run the sampled-data closed loop for ``round(stop_time / h)`` steps.

@@ -27,9 +27,11 @@ import math
 import os
 import time
 
+from comanip.plant.time_grid import MACRO_STEP
+
 __all__ = ["main", "round_trips", "dcp_round_trips"]
 
-H = 1e-4
+H = MACRO_STEP
 
 
 def _samples(k):

@@ -126,7 +126,7 @@ import math, sys
 from comanip.controller.interface import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 from comanip.hil_link import comanip_dcp as cd
 host, port, local_port, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
-h = 1e-4
+from comanip.plant.time_grid import MACRO_STEP as h
 desc = cd.controller_description(CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, h, host, port)
 link = cd.DcpLink(host, port, 2.0, 1, 0, desc, list(CONTROLLER_INPUTS), list(CONTROLLER_OUTPUTS), local_port=local_port)
 link.start(0.0)

@@ -20,6 +20,7 @@ import time
 from comanip.controller import EstimateScaleController
 from comanip.controller.parameters import CONTROLLER_PARAMETERS, controller_params
 from comanip.hil_link import comanip_v1 as hp
+from comanip.plant.time_grid import steps_in
 from comanip.plant.validation import ParameterError
 
 from .chaos import Chaos
@@ -140,7 +141,7 @@ class TargetServer:
             params = controller_params(dict(self.values, mode=mode, delay_steps=delay_steps))
         except ParameterError as exc:
             return self._error(session, seq, 2, hp.START, 0, str(exc))
-        if h != 0.0 and abs(h - params.h) > 1e-12 * params.h:
+        if h != 0.0 and steps_in(h, params.h) != 1:  # one step of h, by the time grid's tolerance
             return self._error(session, seq, 3, hp.START, 0,
                                f"step h = {h!r} s differs from the target's sampling step h = {params.h!r} s")
         problem = hp.start_time_problem(t_start, params.h)
@@ -175,7 +176,7 @@ class TargetServer:
         P = s.params
         if k != s.last_k + 1:
             return self._error(s.session, seq, 4, hp.STEP, k, f"step k = {k}: expected k = {s.last_k + 1}")
-        if abs(h - P.h) > 1e-12 * P.h:
+        if steps_in(h, P.h) != 1:  # one step of h, by the time grid's tolerance (plant/time_grid.py)
             return self._error(s.session, seq, 3, hp.STEP, k,
                                f"communication step {h!r} s differs from the target's sampling step h = {P.h!r} s")
         if int(round((t - s.t_start) / P.h)) != k:

@@ -13,12 +13,20 @@ from dataclasses import dataclass
 
 from ..errors import UserError
 from ..system.names import normalisation_note, quoted
-from ..system.ssv import MAX_VALUE_CHARS, REAL_SPELLING, SpellingError, parse_integer, parse_real
+from ..system.ssv import (
+    INTEGER_MAX,
+    INTEGER_MIN,
+    MAX_VALUE_CHARS,
+    REAL_SPELLING,
+    SpellingError,
+    parse_integer,
+    parse_real,
+)
 
 __all__ = ["Setting", "INT32", "FMU_DEFAULT", "parse_value", "parse_assignment", "start_value", "bounds",
            "check_value"]
 
-INT32 = (-(2**31), 2**31 - 1)  # fmi2Integer
+INT32 = (INTEGER_MIN, INTEGER_MAX)  # fmi2Integer: the one 32-bit range (system.ssv), as a pair
 FMU_DEFAULT = "the FMU's start value"
 
 
