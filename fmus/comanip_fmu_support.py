@@ -300,6 +300,27 @@ def fault_of_exception(exc):
     return fault if fault in faults.FAULTS else faults.FAULT_FAILED
 
 
+# The pythonfmu and pythonfmu3 versions (inclusive ranges) whose internals the workarounds here and in the C shim
+# (fmus/native/*.c) were made for and checked against; pyproject.toml pins the same ranges, tests/test_pins.py
+# holds the two equal and names, for another version, what to re-check (WORKAROUNDS).
+WORKAROUND_VERSIONS = {"pythonfmu": ((0, 6, 5), (0, 7, 0)), "pythonfmu3": ((0, 3, 4), (0, 3, 4))}
+WORKAROUNDS = {
+    "pythonfmu": (
+        "findClass's Py_DECREF of the borrowed module dict (PySlaveInstance.cpp; _give_back_findclass_reference)",
+        "fmi2Instantiate running the slave script twice (model_class, load_private)",
+        "the wrapper freeing its PyState at exit, then writing into it (fmus/native/process_exit.c)",
+        "fmi2Instantiate's resource location to path (fmus/native/resource_location.c)",
+        "the state checks of the calls (fmus/native/state_machine.c) and the status queries (truthful_status.c)",
+    ),
+    "pythonfmu3": (
+        "fmi3EnterInitializationMode dropping the start time (fmus/native/fmi3_shim.c)",
+        "value references handed on signed (_vr), fmi3Get/Set of an unknown reference (fmi3Fatal)",
+        "a failed doStep as a bare False (_STEP_FAILED), no Scheduled Execution",
+    ),
+}
+
+FINDCLASS_OVERRELEASES = ((0, 6, 4), (0, 7, 0))  # the pythonfmu versions whose findClass releases a reference too many
+
 _ONCE = {}  # what all instances of this FMU copy share (this module is loaded once per FMU copy and process)
 
 
@@ -322,7 +343,8 @@ def _give_back_findclass_reference():
     try:
         with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "pythonfmu", "_version.py")) as fh:
             found = re.search(r"""__version__\s*=\s*["'](\d+)\.(\d+)\.(\d+)""", fh.read())
-        if found is None or not (0, 6, 4) <= tuple(int(g) for g in found.groups()) <= (0, 7, 0):
+        low, high = FINDCLASS_OVERRELEASES
+        if found is None or not low <= tuple(int(g) for g in found.groups()) <= high:
             return None
         import ctypes
 
