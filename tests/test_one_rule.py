@@ -13,7 +13,6 @@ import os
 from pathlib import Path
 
 import pytest
-
 from comanip.hil_link.dcp import dcpx
 from comanip.plant import time_grid
 from comanip.plant.validation import ParameterError, require_multiple_of_step
