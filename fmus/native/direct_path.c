@@ -46,7 +46,7 @@ typedef void *PyObj; /* PyObject *: opaque here */
 typedef int GILState; /* PyGILState_STATE, an enum */
 
 static struct {
-    int tried, ok;
+    int ok; /* every function found (python_api, once per process) */
     GILState (*gil_ensure)(void);
     void (*gil_release)(GILState);
     PyObj (*import_module)(const char *);
@@ -73,16 +73,14 @@ static struct {
     PyObj none; /* Py_None */
 } py;
 
-static int python_api(void)
+/* Fill the table `py` (pthread_once: two threads instantiating at once never see it half filled, and it is
+ * filled once); py.ok only once every function was found. */
+static void load_python_api(void)
 {
-    if (py.tried) {
-        return py.ok;
-    }
-    py.tried = 1;
 #define PY_FUNCTION(field, name)                                  \
     *(void **)(&py.field) = dlsym(RTLD_DEFAULT, name);            \
     if (py.field == NULL) {                                       \
-        return 0;                                                 \
+        return;                                                   \
     }
     PY_FUNCTION(gil_ensure, "PyGILState_Ensure")
     PY_FUNCTION(gil_release, "PyGILState_Release")
@@ -110,7 +108,13 @@ static int python_api(void)
     PY_FUNCTION(none, "_Py_NoneStruct")
 #undef PY_FUNCTION
     py.ok = 1;
-    return 1;
+}
+
+static pthread_once_t python_api_once = PTHREAD_ONCE_INIT;
+
+static int python_api(void)
+{
+    return pthread_once(&python_api_once, load_python_api) == 0 && py.ok;
 }
 
 #define FAST_MAX 64 /* inputs, outputs */
@@ -123,6 +127,27 @@ struct Fast {
     int lagging;  /* the slave's attributes lag: inputs set here, or outputs of direct steps, it has not had */
     int stale;    /* a call through pythonfmu may have changed the slave: refresh before using the arrays */
 };
+
+/* Item i of `tuple` (borrowed), or NULL with the error cleared: `tuple` NULL, not a tuple, too short
+ * (PyTuple_GetItem(NULL, i) would dereference NULL). */
+static PyObj tuple_item(PyObj tuple, ssize_t i)
+{
+    PyObj item = tuple != NULL ? py.tuple_get_item(tuple, i) : NULL;
+    if (item == NULL) {
+        py.err_clear();
+    }
+    return item;
+}
+
+/* The UTF-8 text of a str `o`, or NULL with the error cleared (`o` NULL or not a str). */
+static const char *utf8_of(PyObj o)
+{
+    const char *text = o != NULL ? py.unicode_as_utf8(o) : NULL;
+    if (text == NULL) {
+        py.err_clear();
+    }
+    return text;
+}
 
 static void decref_if(PyObj o)
 {
@@ -138,7 +163,7 @@ static void exception_text(char *buf, size_t size)
     py.err_fetch(&type, &value, &tb);
     PyObj what = value != NULL ? value : type;
     PyObj str = what != NULL ? py.object_str(what) : NULL;
-    const char *text = str != NULL ? py.unicode_as_utf8(str) : NULL;
+    const char *text = utf8_of(str);
     snprintf(buf, size, "%s", text != NULL ? text : "unknown error");
     py.err_clear();
     decref_if(str);
@@ -162,15 +187,24 @@ static void fast_forward_messages(Shim *s)
         log_exception(s, "comanip shim: reading the log messages");
         return;
     }
-    ssize_t n = py.list_size(list);
+    ssize_t n = py.list_size(list); /* -1 (an error) if it is not a list */
+    if (n < 0) {
+        py.err_clear();
+    }
     for (ssize_t i = 0; i < n; ++i) {
-        PyObj item = py.list_get_item(list, i); /* (status, category, text), borrowed */
-        long status = py.long_as_long(py.tuple_get_item(item, 0));
-        const char *category = py.unicode_as_utf8(py.tuple_get_item(item, 1));
-        const char *text = py.unicode_as_utf8(py.tuple_get_item(item, 2));
-        if (category == NULL || text == NULL) {
+        PyObj item = py.list_get_item(list, i); /* (status, category, text), borrowed; each checked */
+        PyObj first = item != NULL ? tuple_item(item, 0) : NULL;
+        long status = first != NULL ? py.long_as_long(first) : -1;
+        const char *category = item != NULL ? utf8_of(tuple_item(item, 1)) : NULL;
+        const char *text = item != NULL ? utf8_of(tuple_item(item, 2)) : NULL;
+        if (py.err_occurred() != NULL) {
             py.err_clear();
+        }
+        if (category == NULL || text == NULL) {
             continue;
+        }
+        if (status < (long)fmi2OK || status > (long)fmi2Pending) { /* a status FMI 2.0 has not: said as an error */
+            status = fmi2Error;
         }
         shim_logger(s, s->name, (fmi2Status)status, category, "%s", text);
     }
@@ -185,7 +219,11 @@ static int copy_numbers(PyObj tuple, double *values, size_t n)
         return 0;
     }
     for (size_t i = 0; i < n; ++i) {
-        values[i] = py.float_as_double(py.tuple_get_item(tuple, (ssize_t)i));
+        PyObj item = tuple_item(tuple, (ssize_t)i);
+        if (item == NULL) {
+            return 0;
+        }
+        values[i] = py.float_as_double(item);
     }
     if (py.err_occurred() != NULL) {
         py.err_clear();
@@ -203,8 +241,8 @@ static void fast_refresh_locked(Shim *s)
         log_exception(s, "comanip shim: reading the slave's inputs and outputs");
         return;
     }
-    if (!copy_numbers(py.tuple_get_item(r, 0), f->in_buf, f->n_in) ||
-        !copy_numbers(py.tuple_get_item(r, 1), f->out_buf, f->n_out)) {
+    if (!copy_numbers(tuple_item(r, 0), f->in_buf, f->n_in) ||
+        !copy_numbers(tuple_item(r, 1), f->out_buf, f->n_out)) {
         shim_refuse(s, FAULT_FAILED, "comanip shim: the slave's inputs or outputs are not numbers");
     }
     py.decref(r);
@@ -253,7 +291,8 @@ void fast_detach(Shim *s)
     free(f);
 }
 
-/* Copy a tuple of value references into refs (GIL held); its length, or -1. */
+/* Copy a tuple of value references into refs (GIL held); its length, or -1 (also for an item that is not an
+ * integer in [0, 2^32 - 1], fmi2ValueReference's range: checked before it is narrowed). */
 static ssize_t copy_refs(PyObj tuple, fmi2ValueReference *refs)
 {
     ssize_t n = tuple != NULL ? py.tuple_size(tuple) : -1;
@@ -262,7 +301,13 @@ static ssize_t copy_refs(PyObj tuple, fmi2ValueReference *refs)
         return -1;
     }
     for (ssize_t i = 0; i < n; ++i) {
-        refs[i] = (fmi2ValueReference)py.long_as_long(py.tuple_get_item(tuple, i));
+        PyObj item = tuple_item(tuple, i);
+        long vr = item != NULL ? py.long_as_long(item) : -1;
+        if (item == NULL || vr < 0 || (unsigned long)vr > 0xFFFFFFFFul) {
+            py.err_clear();
+            return -1;
+        }
+        refs[i] = (fmi2ValueReference)vr;
     }
     if (py.err_occurred() != NULL) {
         py.err_clear();
@@ -288,23 +333,32 @@ void fast_attach(Shim *s)
         goto done;
     }
     slaves = py.get_attr(registry, "slaves");
-    key = py.long_from_unsigned_long((unsigned long)pthread_self());
+    key = slaves != NULL ? py.long_from_unsigned_long((unsigned long)pthread_self()) : NULL;
     slave = (slaves != NULL && key != NULL) ? py.dict_get_item(slaves, key) : NULL; /* borrowed */
     if (slave == NULL) {
         py.err_clear();
         goto done;
     }
     py.incref(slave);
-    py.dict_del_item(slaves, key);
+    if (py.dict_del_item(slaves, key) != 0) {
+        py.err_clear();
+    }
     method = py.get_attr(slave, "fmi_fast_path");
     spec = method != NULL ? py.call_object(method, NULL) : NULL;
     f = (Fast *)calloc(1, sizeof(Fast));
     ssize_t n_in = -1, n_out = -1;
+    PyObj methods[5] = {NULL};
+    int have_methods = 0;
     if (spec != NULL && py.tuple_size(spec) == 7 && f != NULL) {
-        n_in = copy_refs(py.tuple_get_item(spec, 0), f->in_vr);
-        n_out = copy_refs(py.tuple_get_item(spec, 1), f->out_vr);
+        n_in = copy_refs(tuple_item(spec, 0), f->in_vr);
+        n_out = copy_refs(tuple_item(spec, 1), f->out_vr);
+        have_methods = 1;
+        for (int i = 0; i < 5; ++i) { /* each checked: a NULL item would be increfed below */
+            methods[i] = tuple_item(spec, 2 + i);
+            have_methods = have_methods && methods[i] != NULL;
+        }
     }
-    if (n_in < 0 || n_out < 0) {
+    if (n_in < 0 || n_out < 0 || !have_methods) {
         if (py.err_occurred() != NULL) {
             py.err_clear();
         }
@@ -319,7 +373,7 @@ void fast_attach(Shim *s)
     f->n_out = (size_t)n_out;
     PyObj *refs[5] = {&f->step, &f->messages, &f->flush, &f->refresh, &f->log_queue};
     for (int i = 0; i < 5; ++i) {
-        *refs[i] = py.tuple_get_item(spec, 2 + i);
+        *refs[i] = methods[i];
         py.incref(*refs[i]);
     }
     f->stale = 1; /* read the values at the first direct call */

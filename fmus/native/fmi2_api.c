@@ -12,6 +12,7 @@
 #define _GNU_SOURCE
 #endif
 #include <dlfcn.h>
+#include <pthread.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -40,11 +41,9 @@ INNER_FUNCTIONS(DECLARE_POINTER)
 
 /* ---- loading the wrapper ------------------------------------------------ */
 
-static int ensure_inner(void)
+/* Load the wrapper and its functions (inner_lock held). */
+static int load_inner(void)
 {
-    if (inner_lib != NULL) {
-        return 1;
-    }
     if (!ensure_python()) {
         return 0;
     }
@@ -57,6 +56,18 @@ static int ensure_inner(void)
     release_python_state_at_exit_of(lib, self_path); /* before any fmi2Instantiate makes a PyState */
     inner_lib = lib;
     return 1;
+}
+
+static pthread_mutex_t inner_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* The wrapper loaded once, under inner_lock: two threads instantiating at once load it once, and neither
+ * sees inner_lib set before every pointer is; a failure is tried again by the next call. */
+static int ensure_inner(void)
+{
+    pthread_mutex_lock(&inner_lock);
+    int ok = inner_lib != NULL || load_inner();
+    pthread_mutex_unlock(&inner_lock);
+    return ok;
 }
 
 #define SHIM(c) ((Shim *)(c))
@@ -140,6 +151,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->mine.logger = shim_logger;
     s->mine.componentEnvironment = s;
     s->name = strdup(instanceName ? instanceName : "");
+    if (s->name == NULL) { /* out of memory: nothing made */
+        host_refuse(functions, instanceName, FAULT_FAILED, "fmi2Instantiate: out of memory");
+        free_table(table);
+        free(s);
+        return NULL;
+    }
     s->logging_on = loggingOn;
     s->table = table;
     s->state = ST_INSTANTIATED;

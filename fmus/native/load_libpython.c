@@ -37,6 +37,7 @@
 #define _GNU_SOURCE
 #endif
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -168,7 +169,7 @@ static int initialise_python(void)
     return 1;
 }
 
-int ensure_python(void)
+static int load_python(void)
 {
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
         if (dlopen(COMANIP_LIBPYTHON_PATH, RTLD_NOW | RTLD_GLOBAL) == NULL) {
@@ -185,4 +186,16 @@ int ensure_python(void)
         }
     }
     return initialise_python();
+}
+
+static pthread_mutex_t python_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* libpython loaded and initialised, under python_lock (the FMI 2.0 and the FMI 3.0 shim, any thread): Python is
+ * initialised once even when two instances are made at once; a failure is tried again by the next call. */
+int ensure_python(void)
+{
+    pthread_mutex_lock(&python_lock);
+    int ok = load_python();
+    pthread_mutex_unlock(&python_lock);
+    return ok;
 }

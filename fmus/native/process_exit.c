@@ -2,6 +2,7 @@
 #define _GNU_SOURCE
 #endif
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdlib.h>
 
 #include "python_host.h"
@@ -74,21 +75,28 @@ int python_released(void) { return after_exit; }
 
 typedef int PyFlagTYPE(void);
 
+static PyFlagTYPE *is_initialized = NULL, *is_finalizing = NULL;
+
+/* Python's two flags, looked up once (pthread_once: no thread sees one pointer set and the other not yet).
+ * An instance exists only once ensure_python has loaded Python, so by the first call on one they are there. */
+static void find_python_flags(void)
+{
+    is_initialized = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    is_finalizing = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "Py_IsFinalizing"); /* Python >= 3.13 */
+    if (is_finalizing == NULL) {
+        is_finalizing = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "_Py_IsFinalizing");
+    }
+}
+
+static pthread_once_t python_flags_once = PTHREAD_ONCE_INIT;
+
 int python_gone(void)
 {
-    static PyFlagTYPE *is_initialized = NULL, *is_finalizing = NULL;
     if (after_exit) {
         return 1;
     }
-    if (is_initialized == NULL) {
-        is_initialized = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-        is_finalizing = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "Py_IsFinalizing"); /* Python >= 3.13 */
-        if (is_finalizing == NULL) {
-            is_finalizing = (PyFlagTYPE *)dlsym(RTLD_DEFAULT, "_Py_IsFinalizing");
-        }
-        if (is_initialized == NULL) {
-            return 1; /* no Python in the process: nothing an instance could be served with */
-        }
+    if (pthread_once(&python_flags_once, find_python_flags) != 0 || is_initialized == NULL) {
+        return 1; /* no Python in the process: nothing an instance could be served with */
     }
     return !is_initialized() || (is_finalizing != NULL && is_finalizing());
 }
