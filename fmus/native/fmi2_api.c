@@ -59,6 +59,7 @@ static int load_inner(void)
 }
 
 static pthread_mutex_t inner_lock = PTHREAD_MUTEX_INITIALIZER;
+static pthread_mutex_t instantiate_lock = PTHREAD_MUTEX_INITIALIZER; /* (fmi2Instantiate below) */
 
 /* The wrapper loaded once, under inner_lock: two threads instantiating at once load it once, and neither
  * sees inner_lib set before every pointer is; a failure is tried again by the next call. */
@@ -164,14 +165,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         shim_logger(s, s->name, fmi2OK, "logAll", "fmuResourceLocation %s: pythonfmu gets %s",
                     fmuResourceLocation ? fmuResourceLocation : "(NULL)", location);
     }
+    /* One instantiation at a time: pythonfmu's fmi2Instantiate (findClass imports the slave script, which takes
+     * its module out of sys.modules again) fails with "findClass 'comanip_plant'" when threads run it at once. */
+    pthread_mutex_lock(&instantiate_lock);
     s->inner = p_fmi2Instantiate(instanceName, fmuType, fmuGUID, location, &s->mine, visible, fmi2True);
+    if (s->inner != NULL) {
+        fast_attach(s); /* (the slave pythonfmu just made in this thread) */
+    }
+    pthread_mutex_unlock(&instantiate_lock);
     if (s->inner == NULL) {
         free_table(s->table);
         free(s->name);
         free(s);
         return NULL;
     }
-    fast_attach(s);
     return s;
 }
 
