@@ -57,7 +57,8 @@ def _stopper(received):
         received.append(signum)
         if not in_import(frame):
             raise _Stop(signum)
-        signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
+        if hasattr(signal, "setitimer"):  # (not on Windows: there the import's end is the next check)
+            signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
 
     return stop
 
@@ -119,7 +120,8 @@ def main():
     received = []
     for signum in SIGNALS:
         signal.signal(signum, _stopper(received))
-    signal.signal(signal.SIGALRM, _redeliver(received))
+    if hasattr(signal, "SIGALRM"):
+        signal.signal(signal.SIGALRM, _redeliver(received))
     previous_hook = sys.unraisablehook
     sys.unraisablehook = _unraisable_hook(previous_hook)
     status = None
@@ -133,7 +135,8 @@ def main():
         finally:
             for signum in SIGNALS:  # done (or stopped): a later signal changes nothing
                 signal.signal(signum, signal.SIG_IGN)
-            signal.setitimer(signal.ITIMER_REAL, 0)
+            if hasattr(signal, "setitimer"):
+                signal.setitimer(signal.ITIMER_REAL, 0)
             sys.unraisablehook = previous_hook
     except KeyboardInterrupt as stop:  # came before the command handles signals, or after it returned
         if status is None:
