@@ -287,3 +287,15 @@ def wait_udp_bound(port, timeout_s=5.0):
             return True
         time.sleep(0.02)
     return False
+
+
+if __name__ == "__main__":  # python -m tests.dcp_support (.ci/run): build DCPLib into the cache the tests use
+    import sys
+
+    from tests.omsimulator_support import RepositoryCache
+
+    try:
+        print(dcplib_build(RepositoryCache()))
+    except (pytest.skip.Exception, pytest.fail.Exception) as exc:
+        print(f"DCPLib: {exc}", file=sys.stderr)
+        sys.exit(1)

@@ -113,9 +113,10 @@ def check_real_time_options(args):
 class Progress:
     """A one-line progress bar on stderr when it is a terminal; silent otherwise."""
 
-    def __init__(self, label, stream=sys.stderr):
-        self.label, self.stream = label, stream
-        self.enabled = stream.isatty()
+    def __init__(self, label, stream=None):
+        # (stderr as it is now, not as it was when this module was imported: a test's capture may have closed that)
+        self.label, self.stream = label, sys.stderr if stream is None else stream
+        self.enabled = self.stream.isatty()
 
     def __call__(self, k, n):
         if not self.enabled:
