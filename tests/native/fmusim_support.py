@@ -88,6 +88,8 @@ def fmusim(cache):
 if __name__ == "__main__":  # python -m tests.native.fmusim_support (.ci/run): build into the cache the tests use
     import sys
 
+    import pytest
+
     from tests.omsimulator_support import RepositoryCache
 
     try:
