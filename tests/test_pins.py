@@ -8,18 +8,14 @@ outside them with a message saying what to re-check before the pin may move.
 """
 
 import re
-import sys
 from importlib import metadata
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "fmus"))  # the support module as the FMUs carry it (it imports pythonfmu itself)
-try:
-    import comanip_fmu_support as support
-finally:
-    sys.path.remove(str(ROOT / "fmus"))
+# the support module as the installed package holds it (what the FMUs carry; it imports pythonfmu itself)
+import comanip.fmus.comanip_fmu_support as support  # noqa: E402
 
 PACKAGES = ("pythonfmu", "pythonfmu3")
 
