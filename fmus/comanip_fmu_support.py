@@ -947,6 +947,7 @@ class ComanipSlave(Fmi2Slave):
                                f"from their defaults: {self._changed_parameters() or 'none'}")
             self.error(self.init_error, faults.FAULT_FAILED)
         else:
+            self.init_error = None  # an earlier initialisation's failure (before an FMU state was set back) is over
             self.clock = StepClock(self.t_start, self.fixed_step())
         self.changed = False
 

@@ -32,6 +32,7 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 
 from . import FMU_SOURCES, fmu_build
+from .files import write_atomic
 from .fmu_build import (
     FMI3_MODELS,
     FMU_SPECS,
@@ -299,7 +300,7 @@ def _binaries(name, fmi, sources_dir, workdir, platforms, zig):
         reason = f"{why}: this machine's cc builds {host or 'no platform'} only"
         skipped = {p: reason for p in wanted if p != host}
         wanted = [p for p in wanted if p == host]
-    built = {p: compile_binary(p, sources_dir, workdir, zig) for p in wanted}
+    built = {p: compile_binary(p, sources_dir, workdir, zig, name) for p in wanted}
     files, placed = {}, {}
     for platform, path in built.items():
         p = PLATFORMS[platform]
@@ -401,9 +402,8 @@ def build_native_fmu(name, out_dir, fmi=2, force=False, platforms=None, zig=None
             for arc in sorted(binaries):
                 z.write(binaries[arc], arc)
             z.writestr(STAMP, json.dumps(stamp, indent=1, sort_keys=True))
-        tmp_target = target.with_suffix(f".fmu.tmp-{os.getpid()}")
-        shutil.copy2(built, tmp_target)
-        os.replace(tmp_target, target)
+        with open(built, "rb") as f:  # through comanip's one writer (orchestrator/files.py): never over a link,
+            write_atomic(target, lambda out: shutil.copyfileobj(f, out, 1 << 20), replace=True)  # a folder, a device
     return target, True
 
 

@@ -42,8 +42,10 @@ PLATFORMS = {
         Platform("x86_64-linux", "x86_64-linux-gnu.2.17", "linux64", ".so"),
         Platform("aarch64-linux", "aarch64-linux-gnu.2.17", "aarch64-linux", ".so"),
         Platform("x86_64-windows", "x86_64-windows-gnu", "win64", ".dll"),
-        Platform("x86_64-darwin", "x86_64-macos", "darwin64", ".dylib"),
-        Platform("aarch64-darwin", "aarch64-macos", "darwin64", ".dylib"),
+        # macOS 11.0 (Big Sur) and later: Zig's default deployment target is its newest SDK's (15.0 with Zig 0.17),
+        # which older Macs' dyld refuses
+        Platform("x86_64-darwin", "x86_64-macos.11.0", "darwin64", ".dylib"),
+        Platform("aarch64-darwin", "aarch64-macos.11.0", "darwin64", ".dylib"),
     )
 }
 # docs/native-twins.md, "Bit for bit": no fused multiply-add, no reassociation; only the fmi2*/fmi3* functions
@@ -91,15 +93,18 @@ def compile_command(platform, sources_dir, output, zig=True):
         cc = [os.environ.get("CC", "cc")]
     pic = [] if p.extension == ".dll" else ["-fPIC"]  # PE code is relocated, not position independent
     files = sorted(str(f) for f in Path(sources_dir).glob("*.c"))
-    return [*cc, *CFLAGS, *pic, "-shared", "-s", f"-I{sources_dir}", f"-I{fmi_headers()}", "-o", str(output),
+    # a Mach-O library's install name is where a loader finds it: the FMU's own name, relative (not the build folder)
+    name = [f"-Wl,-install_name,@rpath/{Path(output).name}"] if p.extension == ".dylib" else []
+    return [*cc, *CFLAGS, *pic, "-shared", "-s", *name, f"-I{sources_dir}", f"-I{fmi_headers()}", "-o", str(output),
             *files, "-lm"]
 
 
-def compile_binary(platform, sources_dir, workdir, zig):
-    """Compile ``platform``'s binary from ``sources_dir`` in a folder of its own under ``workdir``; its path."""
+def compile_binary(platform, sources_dir, workdir, zig, name="binary"):
+    """Compile ``platform``'s binary ``<name><extension>`` (the model identifier: a DLL's and a dylib's own name)
+    from ``sources_dir`` in a folder of its own under ``workdir``; its path."""
     out_dir = Path(workdir) / platform  # the Windows linker leaves an import library and a .pdb beside the DLL
     out_dir.mkdir()
-    output = out_dir / f"binary{PLATFORMS[platform].extension}"
+    output = out_dir / f"{name}{PLATFORMS[platform].extension}"
     cmd = compile_command(platform, sources_dir, output, zig)
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out_dir)

@@ -66,7 +66,7 @@ def test_ssp_pack_native_carries_the_twins_and_runs_to_the_same_numbers(runs, tm
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--native", "Robot"], "--native Robot: the system has no component Robot"),
+    (["--native", "Robot"], "--native 'Robot': the system has no component 'Robot'"),
     (["--native", "--ssp", "x.ssp"], "--native runs comanip's own system with the native FMUs"),
 ])
 def test_native_misuse_ends_with_one_line_and_exit_2(tmp_path, args, words):
@@ -76,3 +76,27 @@ def test_native_misuse_ends_with_one_line_and_exit_2(tmp_path, args, words):
     assert words in run.stderr
     assert "Traceback" not in run.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("native, words", [
+    (1, "native=1: expected True, False, a component's name or a list of names, not int"),
+    ([], "native=[]: names no component"),
+    ([3], "native[0]=3: expected a component's name (str), not int"),
+    ("Robot", "native 'Robot': the system has no component 'Robot'"),
+])
+def test_simulate_checks_native_and_names_the_keyword(native, words):
+    from comanip.orchestrator.errors import UserError
+
+    import comanip
+
+    with pytest.raises(UserError) as raised:
+        comanip.simulate(native=native, stop_time=0.01)
+    assert words in str(raised.value)
+
+
+def test_simulate_takes_one_components_name_as_a_string():
+    import comanip
+
+    outcome = comanip.simulate(native="Controller", stop_time=0.01)
+    assert outcome.plan.fmus["Controller"].md.coSimulation.needsExecutionTool is False
+    assert outcome.plan.fmus["Plant"].md.coSimulation.needsExecutionTool is True

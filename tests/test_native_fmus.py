@@ -288,6 +288,27 @@ def test_a_start_time_other_than_zero(twins, unzipped, fmi):
 # ------------------------------------------------------------------ FMU state, several instances
 
 
+def test_a_failed_initialisation_is_over_once_a_state_before_it_is_set_and_initialisation_succeeds(twins, unzipped):
+    """Both kinds: a refused parameter fails fmi2ExitInitializationMode; set back to a state taken before it, the
+    FMU initialises with its defaults and then steps on, every step (found by a review: the failure stuck)."""
+    python, native = _pair(twins, unzipped, 2, "ComanipController")
+    try:
+        for host in (python, native):
+            state = host.fmu.getFMUstate()  # instantiated
+            host.call("init")
+            assert host.call("set", "p", 9)[0] == OK
+            assert host.call("exitInitializationMode")[0] == ERROR  # parameter p = 9 is out of range
+            host.fmu.setFMUstate(state)
+            host.fmu.freeFMUstate(state)
+            host.call("init")
+            assert host.call("exitInitializationMode")[0] == OK
+            statuses = [host.call("doStep", k * H, H)[0] for k in range(5)]
+            assert statuses == [OK] * 5, [m for m in host.log() if m[0] == ERROR][-1:]
+    finally:
+        python.free()
+        native.free()
+
+
 @pytest.mark.parametrize("fmi", [2, 3], ids=["FMI 2.0", "FMI 3.0"])
 @pytest.mark.parametrize("model", MODELS)
 def test_an_fmu_state_restores_the_run_and_the_state_machine(twins, unzipped, fmi, model):

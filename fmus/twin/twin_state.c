@@ -271,6 +271,8 @@ int cm_exit_initialization(cm_instance *s)
         status = cm_refuse(s, CM_FAULT_FAILED, "%s", s->init_why);
     } else {
         cm_clock *c = &s->core.clock;
+        s->init_error = 0; /* an earlier initialisation's failure (before an FMU state was set back) is over */
+        s->init_why[0] = '\0';
         c->t_start = s->core.t_start;
         c->h = CM_FACE.fixed_step != NULL ? CM_FACE.fixed_step(s->model) : 0.0;
         c->k = 0;

@@ -84,7 +84,7 @@ def add_parser(sub, name, help_text):
 
 def add_native_option(p):
     """``--native [COMPONENT ...]``: comanip's own system with the native C twins of its FMUs (all, or those named)."""
-    p.add_argument("--native", nargs="*", default=None, metavar="COMPONENT",
+    p.add_argument("--native", nargs="*", action="extend", default=None, metavar="COMPONENT",
                    help="the native C twins of comanip's FMUs (docs/native-twins.md) instead of the pythonfmu ones: "
                         "for every component, or only those named (e.g. --native Controller)")
 

@@ -19,7 +19,7 @@ from collections.abc import Mapping
 
 from ..errors import UserError
 
-__all__ = ["real_number", "integer", "path", "paths", "parameter_values", "plain"]
+__all__ = ["real_number", "integer", "path", "paths", "components", "parameter_values", "plain"]
 
 
 def _is_bool(value):
@@ -82,6 +82,25 @@ def plain(value):
     if isinstance(value, numbers.Real) and not isinstance(value, float) and not isinstance(value, int):
         return float(value)
     return value
+
+
+def components(name, value):
+    """``native=``: a bool (every component, or none), a component's name, or a non-empty list of names; a
+    UserError naming ``name`` otherwise (a str is one name, never its characters)."""
+    if _is_bool(value):
+        return bool(value)
+    if isinstance(value, str):
+        return [value]
+    if isinstance(value, (bytes, Mapping)) or not hasattr(value, "__iter__"):
+        raise UserError(f"{name}={_shown(value)}: expected True, False, a component's name or a list of names, "
+                        f"not {type(value).__name__}")
+    out = list(value)
+    if not out:
+        raise UserError(f"{name}=[]: names no component (True: every one, False: none)")
+    for i, item in enumerate(out):
+        if not isinstance(item, str):
+            raise UserError(f"{name}[{i}]={_shown(item)}: expected a component's name (str), not {type(item).__name__}")
+    return out
 
 
 def parameter_values(name, value):

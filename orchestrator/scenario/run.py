@@ -94,7 +94,8 @@ def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv
                          scheme=scheme, ssv=a.paths("ssv", ssv),
                          parameters=a.parameter_values("parameters", parameters),
                          output_every=a.integer("output_every", output_every), names=dict(PYTHON_NAMES))
-    with open_system(a.path("ssp", ssp), option="ssp", native=native) as opened:
+    with open_system(a.path("ssp", ssp), option="ssp", native=a.components("native", native),
+                     native_option="native") as opened:
         plan = make_plan(request, opened)
         outcome = Outcome(plan)
         for m in plan.modes:

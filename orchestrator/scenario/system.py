@@ -76,20 +76,21 @@ def _extracted_fmus(show):
 NATIVE_MODELS = ("ComanipPlant", "ComanipHuman", "ComanipController")  # the FMUs with a native C twin
 
 
-def use_native(system, components=None):
+def use_native(system, components=None, option="--native"):
     """Point the components of comanip's own system at the native twins of their FMUs (docs/native-twins.md).
 
     ``components``: the component names to switch (None: every one whose FMU has a twin; the HIL bridge has
     none and stays).  A source ``resources/<Model>.fmu`` becomes ``resources/native/<Model>.fmu``, and
     ``resources/fmi3/<Model>.fmu`` ``resources/native/fmi3/<Model>.fmu``; ``fmu_build.find_fmu`` builds them.
-    Returns the names switched.  UserError for a component that is not there or has no native twin.
+    Returns the names switched.  UserError for a component that is not there or has no native twin (``option``:
+    how messages name the request, ``--native`` or ``native``).
     """
     names = list(system.components) if components is None else list(components)
     switched = []
     for name in names:
         comp = system.components.get(name)
         if comp is None:
-            raise UserError(f"--native {name}: the system has no component {name} "
+            raise UserError(f"{option} {name!r}: the system has no component {name!r} "
                             f"(it has {', '.join(system.components)})")
         source = Path(comp.source)
         native = source.parent.name == "native" or source.parent.parent.name == "native"
@@ -98,7 +99,7 @@ def use_native(system, components=None):
         if not twin:
             if components is None:
                 continue  # (the bridge, another tool's FMU): it runs as it is
-            raise UserError(f"--native {name}: its FMU {comp.source} has no native twin (comanip's own "
+            raise UserError(f"{option} {name!r}: its FMU {comp.source} has no native twin (comanip's own "
                             f"{', '.join(NATIVE_MODELS)} have)")
         if not native:
             fmi3 = source.parent.name == "fmi3"
@@ -108,7 +109,7 @@ def use_native(system, components=None):
 
 
 @contextlib.contextmanager
-def open_system(path=None, *, hil=False, option="--ssp", native=False):
+def open_system(path=None, *, hil=False, option="--ssp", native=False, native_option="--native"):
     """Yield the ``OpenSystem`` of ``path`` (an .ssp archive or .ssd file; default comanip's paper scenario).
 
     ``hil``: comanip's HIL system instead (ssp/comanip-hil.ssd); ``option``: how messages name ``path``;
@@ -117,7 +118,7 @@ def open_system(path=None, *, hil=False, option="--ssp", native=False):
     UserError (one line) for a file that is missing, not a regular file or not a valid system.
     """
     if native and path is not None:
-        raise UserError(f"--native runs comanip's own system with the native FMUs: for {option} {path}, pack it "
+        raise UserError(f"{native_option} runs comanip's own system with the native FMUs: for {option} {path}, pack it "
                         "with them (comanip ssp pack --native)")
     from ..system.ssd import SSPError, read_ssd
 
@@ -155,7 +156,7 @@ def open_system(path=None, *, hil=False, option="--ssp", native=False):
     except SSPError as exc:
         raise UserError(str(exc)) from None
     if native:
-        use_native(system, None if native is True else native)
+        use_native(system, None if native is True else native, native_option)
     yield OpenSystem(system, str(path), _extracted_fmus(lambda text: text))
 
 

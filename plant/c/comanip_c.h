@@ -10,6 +10,14 @@
 
 #include <stddef.h>
 
+/* Bit for bit (docs/native-twins.md): no fused multiply-add.  Every source file includes this header first, so a
+ * compiler that honours C99's pragma (clang, Zig) keeps a * b + c two roundings even when the host compiles the
+ * FMU's sources/ without -ffp-contract=off; GCC ignores the pragma (and warns with -Wall), but contracts nothing
+ * in an ISO C mode (-std=c99) or with -ffp-contract=off, which the build and the docs give. */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 /* plant/faults.py FAULTS, in its order; CM_OK (0) is no fault */
 typedef enum {
     CM_OK = 0,
