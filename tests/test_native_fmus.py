@@ -700,3 +700,23 @@ def test_fmi3_null_arrays_and_a_wrong_number_of_values_are_refused(twins, unzipp
         assert host.call("get", ("tau1", "tau2"))[0] == OK
     finally:
         host.free()
+
+
+def test_a_state_of_another_native_fmu_is_refused_and_changes_nothing(twins, unzipped):
+    """An FMUstate of the plant handed to the controller (one host, two native FMUs) is refused with fmi2Error and a
+    message; the controller then steps on as before (its model struct has another size: it is never copied)."""
+    plant = Host(twins[2]["ComanipPlant"][1], unzipped[twins[2]["ComanipPlant"][1]], 2, name="plant")
+    controller = Host(twins[2]["ComanipController"][1], unzipped[twins[2]["ComanipController"][1]], 2, name="ctl")
+    try:
+        for host in (plant, controller):
+            host.call("init")
+            assert host.call("exitInitializationMode")[0] == OK
+        foreign = plant.fmu.getFMUstate()
+        status, _, messages = controller.call("setFMUstate", foreign)
+        assert status == ERROR
+        assert any("was not made by this FMU (ComanipController)" in m[1] for m in messages), messages
+        assert [controller.call("doStep", k * H, H)[0] for k in range(3)] == [OK] * 3
+        plant.fmu.freeFMUstate(foreign)
+    finally:
+        plant.free()
+        controller.free()

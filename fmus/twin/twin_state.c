@@ -683,9 +683,23 @@ int cm_refuse_type(cm_instance *s, const char *fn, const char *type_name, const 
 
 /* ---------------------------------------------------------------------------------------------- FMU state */
 
+/* A state this FMU did not make (another FMU's, in the same host) is refused: its model struct has another size. */
+static int foreign_state(cm_instance *s, const cm_saved *state, const char *fn)
+{
+    if (state->face == &CM_FACE) {
+        return 0;
+    }
+    cm_refuse(s, CM_FAULT_CALL, FMI "%s" STATE_WORD ": the FMU" STATE_WORD " was not made by this FMU (%s); nothing "
+              "was done", fn, CM_MODEL_IDENTIFIER);
+    return 1;
+}
+
 int cm_get_state(cm_instance *s, cm_saved **state)
 {
     cm_saved *saved = *state;
+    if (saved != NULL && foreign_state(s, saved, "GetFMU")) {
+        return CM_STATUS_ERROR;
+    }
     if (saved == NULL) {
         saved = (cm_saved *)calloc(1, sizeof *saved);
         void *model = calloc(1, CM_FACE.model_size ? CM_FACE.model_size : 1);
@@ -695,6 +709,7 @@ int cm_get_state(cm_instance *s, cm_saved **state)
             return cm_refuse(s, CM_FAULT_FAILED, FMI "GetFMU" STATE_WORD ": out of memory");
         }
         saved->model = model;
+        saved->face = &CM_FACE;
     }
     saved->core = s->core;
     memcpy(saved->model, s->model, CM_FACE.model_size);
@@ -704,6 +719,9 @@ int cm_get_state(cm_instance *s, cm_saved **state)
 
 int cm_set_state(cm_instance *s, const cm_saved *state)
 {
+    if (foreign_state(s, state, "SetFMU")) {
+        return CM_STATUS_ERROR;
+    }
     s->core = state->core;
     memcpy(s->model, state->model, CM_FACE.model_size);
     s->changed = 0;

@@ -80,6 +80,7 @@ typedef struct {
 
 /* An FMUstate: a copy of the instance's core and of the model's struct. */
 typedef struct {
+    const cm_face *face; /* the FMU that made it (its CM_FACE): a state of another FMU is refused, never copied */
     cm_core core;
     void *model;
 } cm_saved;
