@@ -100,3 +100,26 @@ def test_simulate_takes_one_components_name_as_a_string():
     outcome = comanip.simulate(native="Controller", stop_time=0.01)
     assert outcome.plan.fmus["Controller"].md.coSimulation.needsExecutionTool is False
     assert outcome.plan.fmus["Plant"].md.coSimulation.needsExecutionTool is True
+
+
+def test_one_kind_never_replaces_the_others_fmus_in_one_out_folder(tmp_path):
+    """``comanip build --out DIR`` and ``comanip build --native --out DIR`` write the same file names: each refuses
+    (exit 2, one line) to replace an FMU of the other kind, and leaves it as it was."""
+    import shutil
+
+    from comanip.orchestrator.fmu_build import fmu_paths
+    from comanip.orchestrator.native_build import build_native_fmu, host_platform
+
+    python_dir, native_dir = tmp_path / "python", tmp_path / "native"
+    python_dir.mkdir()
+    for path in fmu_paths().values():
+        shutil.copy2(path, python_dir / path.name)
+    native, _ = build_native_fmu("ComanipPlant", native_dir, platforms=[host_platform()])
+    before = {p: p.read_bytes() for p in (*python_dir.iterdir(), native)}
+    for args, words in ((["build", "--native", "--out", str(python_dir)], "is a pythonfmu FMU (comanip build)"),
+                        (["build", "--out", str(native_dir)], "is a native twin (comanip build --native)")):
+        run = comanip(*args)
+        assert run.returncode == 2, run.stdout + run.stderr
+        assert words in run.stderr and "Traceback" not in run.stderr
+    assert {p: p.read_bytes() for p in before} == before
+    assert sorted(p.name for p in native_dir.iterdir()) == ["ComanipPlant.fmu"]
