@@ -142,11 +142,19 @@ def _say_building(system):
     for comp in system.components.values():
         if (Path(system.base_dir or ".") / comp.source).exists():
             continue
-        stem = Path(comp.source).stem
+        source = Path(comp.source)
+        stem, fmi = source.stem, 3 if source.parent.name == "fmi3" else 2
+        native = "native" in source.parts  # resources/native[/fmi3]/<name>.fmu: the C twins (their own hash)
         if stem in FMU_SPECS:
             built = find_fmu(system.base_dir, comp.source, build=False)
-            if built is None or _stamp_of(built) != content_hash(FMU_SPECS[stem]):
-                stale.append(stem)
+            if native:
+                from ..native_build import content_hash as native_hash
+
+                wanted = native_hash(stem, fmi)
+            else:
+                wanted = content_hash(FMU_SPECS[stem], fmi)
+            if built is None or _stamp_of(built) != wanted:
+                stale.append(f"the native {stem}" if native else stem)
     if stale:
         busy(f"building {', '.join(stale)} ({DEFAULT_FMU_DIR}, a few seconds) ...")
 
