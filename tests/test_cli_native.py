@@ -123,3 +123,18 @@ def test_one_kind_never_replaces_the_others_fmus_in_one_out_folder(tmp_path):
         assert words in run.stderr and "Traceback" not in run.stderr
     assert {p: p.read_bytes() for p in before} == before
     assert sorted(p.name for p in native_dir.iterdir()) == ["ComanipPlant.fmu"]
+
+
+def test_comanip_info_lists_a_native_fmus_platforms_by_its_binaries_folders(tmp_path):
+    """FMI 2.0 and 3.0: every folder under binaries/ (aarch64-linux too, which fmpy's list leaves out), c-code for the
+    sources it carries, and whether it runs on this host by the FMI version's own platform name."""
+    from comanip.orchestrator.native_build import build_native_fmu
+
+    for fmi, folder in ((2, "linux64"), (3, "x86_64-linux")):
+        fmu, _ = build_native_fmu("ComanipHuman", tmp_path / str(fmi), fmi=fmi,
+                                  platforms=["x86_64-linux", "aarch64-linux"])
+        run = comanip("info", str(fmu), "--json")
+        assert run.returncode == 0, run.stdout + run.stderr
+        (info,) = json.loads(run.stdout)["components"]
+        assert info["platforms"] == ["c-code", "aarch64-linux", folder], info["platforms"]
+        assert info["runs_on_this_host"] is True

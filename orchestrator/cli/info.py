@@ -65,13 +65,22 @@ def describe_fmu(path, md, system_values=None, connected=()):
 
     system_values: {'parameter': (value, source)} the system gives; connected: the input names it connects.
     """
-    from fmpy import platform, supported_platforms
+    import zipfile
+
+    from fmpy import platform, platform_tuple
 
     cs = md.coSimulation
-    try:
-        platforms = supported_platforms(str(path))
-    except Exception:  # not a readable zip: the model description was read, so this is unlikely
+    try:  # the folders of binaries/ (FMI 2.0's linux64, aarch64-linux, ...; FMI 3.0's x86_64-linux, ...), and
+        with zipfile.ZipFile(str(path)) as z:  # "c-code" for an FMU that carries its sources (fmpy's name)
+            names = z.namelist()
+        platforms = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
+                            and n.split("/")[1] and not n.endswith("/")})
+        if any(n.startswith("sources/") and n.endswith(".c") for n in names):
+            platforms.insert(0, "c-code")
+    except (OSError, zipfile.BadZipFile):  # not a readable zip: the model description was read, so this is unlikely
         platforms = []
+    if str(md.fmiVersion).startswith("3"):
+        platform = platform_tuple  # FMI 3.0 names its folders by the tuple (x86_64-linux)
     out = {
         "fmu": str(path),
         "model_name": md.modelName,
