@@ -111,6 +111,18 @@ static int percent_decode(const char *in, size_t n, char *out, size_t size)
     return 1;
 }
 
+/* A Windows path with a drive letter, "C:\\x" or "C:/x" (some Windows hosts pass the folder so); 0 elsewhere */
+static int windows_drive_path(const char *p)
+{
+#ifdef _WIN32
+    return ((p[0] >= 'A' && p[0] <= 'Z') || (p[0] >= 'a' && p[0] <= 'z')) && p[1] == ':' &&
+           (p[2] == '\\' || p[2] == '/');
+#else
+    (void)p;
+    return 0;
+#endif
+}
+
 static int is_directory(const char *path)
 {
     char plain[4096];
@@ -156,12 +168,12 @@ static int resource_folder(const char *location, char *why, size_t why_size)
             }
             path = end != NULL ? end : "";
         }
-    } else if (location[0] != '/') { /* a plain absolute path is taken too (some hosts pass one) */
+    } else if (location[0] != '/' && !windows_drive_path(location)) { /* a plain absolute path is taken too */
         snprintf(why, why_size, "fmi2Instantiate: fmuResourceLocation %s is not a file URI with an absolute path "
                                 "(FMI 2.0: file:///<path>/resources or file:/<path>/resources)", location);
         return 0;
     }
-    if (path[0] != '/') {
+    if (path[0] != '/' && !windows_drive_path(path)) {
         snprintf(why, why_size, "fmi2Instantiate: fmuResourceLocation %s has no absolute path", location);
         return 0;
     }
