@@ -138,3 +138,37 @@ def test_comanip_info_lists_a_native_fmus_platforms_by_its_binaries_folders(tmp_
         (info,) = json.loads(run.stdout)["components"]
         assert info["platforms"] == ["c-code", "aarch64-linux", folder], info["platforms"]
         assert info["runs_on_this_host"] is True
+
+
+SWEEP_SPEC = """stop_time = 0.2
+[[axis]]
+name = "Plant.m_final"
+values = [10.0, 14.0]
+"""
+
+
+def test_comanip_sweep_native_gives_the_pythonfmu_sweeps_numbers_and_says_so(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    spec = tmp_path / "mass.toml"
+    spec.write_text(SWEEP_SPEC)
+    tables = {}
+    for kind, extra in (("pythonfmu", []), ("native", ["--native"])):
+        table = tmp_path / f"{kind}.parquet"
+        run = subprocess.run([*COMANIP, "sweep", str(spec), "--out", str(table), "--workers", "1", "--no-progress",
+                              *extra], capture_output=True, text=True, timeout=600, start_new_session=True)
+        assert run.returncode == 0, run.stdout + run.stderr
+        tables[kind] = pq.read_table(table)
+    meta = json.loads(tables["native"].schema.metadata[b"comanip.sweep"])
+    assert meta["settings"]["native"] is True
+    rows = {kind: sorted(t.to_pylist(), key=lambda r: r["point"]) for kind, t in tables.items()}
+    timing = {"wall_time_s", "real_time_factor", "wall_s", "worker", "worker_pid", "worker_points"}
+    numbers = [c for c in tables["native"].column_names if c not in timing]
+    assert "final_error_m" in numbers and "floquet_radius" in numbers and len(rows["native"]) == 2
+
+    def same(a, b):
+        return a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)  # NaN is NaN
+
+    for p, n in zip(rows["pythonfmu"], rows["native"]):
+        assert p["status"] == n["status"] == "ok"
+        differ = [c for c in numbers if not same(p[c], n[c])]
+        assert not differ, {c: (p[c], n[c]) for c in differ}

@@ -208,7 +208,7 @@ def prepare(spec, options):
     meta = {"fingerprint": fingerprint, "spec_path": str(spec.path), "spec": spec.text, "system": str(system_path),
             "points": len(tasks), "axes": [a.name for a in spec.axes], "inputs": input_columns, "units": units,
             "settings": {"mode": spec.mode, "scheme": spec.scheme, "stop_time": stop, "step": step,
-                         "in_process": options.in_process},
+                         "in_process": options.in_process, "native": options.native},
             "fixed": spec.fixed, "base": {k: v for k, v in base.items() if isinstance(v, (int, float, str))},
             "classes": {"names": list(CLASSES), "rule": RULE}}
     return Plan(spec, tasks, inputs, input_columns, fingerprint, meta, digest, payload)
