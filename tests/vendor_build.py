@@ -54,6 +54,15 @@ def file_lock(path, timeout_s, what):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+def _build_env(extra):
+    """The build scripts' environment: this one, with ``extra``.  A virtual environment may put PyPI's CMake 4 (a
+    dependency of a dependency) before Debian's 3.25 on PATH; CMake 4 refuses projects that declare a minimum below
+    3.5 (the FMU Compliance Checker's fmi-library) unless CMAKE_POLICY_VERSION_MINIMUM says which policies to
+    assume, which CMake 3 ignores."""
+    return dict(os.environ, **{"CMAKE_POLICY_VERSION_MINIMUM": os.environ.get("CMAKE_POLICY_VERSION_MINIMUM", "3.5"),
+                               **(extra or {})})
+
+
 def build_snapshot(cache, name, snapshot, script_name, debian, timeout_s, env=None):
     """The folder ``cache.mkdir('<name lower-cased>-<digest>')`` with ``snapshot`` built into it by
     ``<shared>/tools/<script_name> <folder>`` (``env``: extra environment), built here if it is not yet."""
@@ -78,7 +87,7 @@ def build_snapshot(cache, name, snapshot, script_name, debian, timeout_s, env=No
             with open(log, "w") as fh:
                 try:
                     r = subprocess.run(["bash", str(script), str(out)], stdout=fh, stderr=subprocess.STDOUT,
-                                       env=dict(os.environ, **(env or {})), timeout=timeout_s)
+                                       env=_build_env(env), timeout=timeout_s)
                 except subprocess.TimeoutExpired:
                     pytest.fail(f"building {name} took more than {timeout_s} s (log: {log})")
             if r.returncode != 0:
