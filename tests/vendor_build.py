@@ -54,13 +54,22 @@ def file_lock(path, timeout_s, what):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _build_env(extra):
-    """The build scripts' environment: this one, with ``extra``.  A virtual environment may put PyPI's CMake 4 (a
-    dependency of a dependency) before Debian's 3.25 on PATH; CMake 4 refuses projects that declare a minimum below
-    3.5 (the FMU Compliance Checker's fmi-library) unless CMAKE_POLICY_VERSION_MINIMUM says which policies to
-    assume, which CMake 3 ignores."""
-    return dict(os.environ, **{"CMAKE_POLICY_VERSION_MINIMUM": os.environ.get("CMAKE_POLICY_VERSION_MINIMUM", "3.5"),
-                               **(extra or {})})
+def _build_env(extra, folder):
+    """The build scripts' environment: this one, with ``extra``, and Debian's CMake first on PATH.  A virtual
+    environment may put PyPI's CMake 4 (a dependency of a dependency) before Debian's 3.25, and CMake 4 cannot
+    configure fmi-library (the FMU Compliance Checker's) at all; .ci/run installs Debian's, which the scripts were
+    written for.  ``folder`` gets a ``cmake`` link to it, put first on PATH."""
+    env = dict(os.environ, **(extra or {}))
+    debian = Path("/usr/bin/cmake")
+    if debian.is_file():
+        links = Path(folder) / "debian-cmake"
+        links.mkdir(exist_ok=True)
+        for tool in ("cmake", "ctest", "cpack"):
+            link, target = links / tool, debian.with_name(tool)
+            if target.is_file() and not link.exists():
+                link.symlink_to(target)
+        env["PATH"] = os.pathsep.join([str(links), env.get("PATH", "")])
+    return env
 
 
 def build_snapshot(cache, name, snapshot, script_name, debian, timeout_s, env=None):
@@ -87,7 +96,7 @@ def build_snapshot(cache, name, snapshot, script_name, debian, timeout_s, env=No
             with open(log, "w") as fh:
                 try:
                     r = subprocess.run(["bash", str(script), str(out)], stdout=fh, stderr=subprocess.STDOUT,
-                                       env=_build_env(env), timeout=timeout_s)
+                                       env=_build_env(env, out), timeout=timeout_s)
                 except subprocess.TimeoutExpired:
                     pytest.fail(f"building {name} took more than {timeout_s} s (log: {log})")
             if r.returncode != 0:
