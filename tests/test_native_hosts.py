@@ -2,7 +2,7 @@
 
 * The FMU Compliance Checker (fmuCheck.linux64, built from <shared>/vendor): every FMI 2.0 FMU of both kinds,
   its simulation at the DefaultExperiment's step: no error, and every warning one that
-  docs/importing-the-controller-fmu.md explains (its section "Native FMUs: what was run where" quotes it).
+  docs/importing-the-controller-fmu.md explains (its section 9, "Native FMUs: what was run where", quotes it).
 * fmpy: a bare Jacobi loop over the three native FMUs for the paper's 10 s equals our master's run of the
   pythonfmu FMUs bit for bit.
 * Other platforms, run: tests/native/fmi2_system_host.c (a Jacobi loop in C) cross-compiled with Zig runs the
@@ -30,7 +30,7 @@ from tests.native.platforms import TARGETS, SystemHost, binaries, macho_exports,
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "importing-the-controller-fmu.md"
-SECTION = "Native FMUs: what was run where"
+SECTION = "9. Native FMUs: what was run where"
 
 FMI2_CS_FUNCTIONS = (
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",

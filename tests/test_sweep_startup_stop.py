@@ -43,6 +43,14 @@ def test_a_sweep_stopped_while_its_cluster_starts_says_one_line(fmus, tmp_path, 
     assert lines and lines[-1].startswith(stopped), err
     assert all(line.startswith("sweep: ") for line in lines[:-1]), err  # its own progress lines, nothing of Dask's
     assert "Traceback" not in err and "Exception ignored" not in err and "Nanny" not in err, err
-    assert sorted(p.name for p in work.iterdir()) == ["s.toml"] + (["out"] if (work / "out").exists() else [])
-    assert not (work / "out").exists() or list((work / "out").iterdir()) == [], list((work / "out").iterdir())
+    assert sorted(p.name for p in work.iterdir()) == sorted(["s.toml"] + (["out"] if (work / "out").exists() else []))
+    # stopped before its first point began: nothing in out/; once the cluster is up (on an idle machine, before the
+    # later moments) the sweep has begun and keeps its journal, to be resumed, and nothing else
+    left = sorted(p.name for p in (work / "out").iterdir()) if (work / "out").exists() else []
+    assert left in ([], ["t.partial.jsonl"]), left
+    if left:
+        import json
+
+        with open(work / "out" / "t.partial.jsonl") as f:
+            assert isinstance(json.loads(f.readline()), dict)  # a journal: its header line
     assert list(tmp.iterdir()) == [], sorted(p.name for p in tmp.iterdir())
