@@ -206,6 +206,40 @@ static cm_fault check_finite(double t, double q1, double q2, double w1, double w
     return CM_OK;
 }
 
+/* What is held over the step: tau [N m] and l_i F_H [N m] (J^T F_H = (l1 (c1 fy - s1 fx), l2 (c2 fy - s2 fx))). */
+typedef struct {
+    double tau1, tau2, l1fx, l1fy, l2fx, l2fy;
+} rk4_held;
+
+/* One Runge-Kutta stage of ArmPlant.step: q'' = A^-1 b (eq. 6 with P_M moved to the left) at the pose with sines
+ * and cosines s1, c1, s2, c2 and the velocities (y1, y2) [rad/s], with A's mass terms a11, a22, k_m and a11 a22:
+ * sd, cd = sin, cos(theta2 - theta1), a12 = k_m cd, b = tau + J^T F_H + k_m sd (y2^2, -y1^2). */
+static void rk4_stage(const rk4_held *f, double s1, double c1, double s2, double c2, double y1, double y2,
+                      double a11, double a22, double km, double pp, double *u, double *v, py_error *err)
+{
+    double sd = s2 * c1 - c2 * s1, cd = c2 * c1 + s2 * s1;
+    double a12 = km * cd, ks = km * sd;
+    double b1 = f->tau1 + c1 * f->l1fy - s1 * f->l1fx + ks * y2 * y2;
+    double b2 = f->tau2 + c2 * f->l2fy - s2 * f->l2fx - ks * y1 * y1;
+    double inv = py_div(1.0, pp - a12 * a12, err);
+    *u = (a22 * b1 - a12 * b2) * inv;
+    *v = (a11 * b2 - a12 * b1) * inv;
+}
+
+/* The same stage at the angles (x1, x2) [rad]: their sines and cosines first (sin(inf) is Python's ValueError). */
+static void rk4_stage_at(const rk4_held *f, double x1, double x2, double y1, double y2, double a11, double a22,
+                         double km, double pp, double *u, double *v, py_error *err)
+{
+    double s1 = py_sin(x1, err);
+    double c1 = py_cos(x1, err);
+    double s2 = py_sin(x2, err);
+    double c2 = py_cos(x2, err);
+    if (*err) {
+        return;
+    }
+    rk4_stage(f, s1, c1, s2, c2, y1, y2, a11, a22, km, pp, u, v, err);
+}
+
 cm_fault cm_arm_plant_step(cm_arm_plant *p, double t, double h, double tau1, double tau2, double fx, double fy,
                            double out[9], cm_message *why)
 {
@@ -218,6 +252,7 @@ cm_fault cm_arm_plant_step(cm_arm_plant *p, double t, double h, double tau1, dou
     /* J^T F_H = (l1 (c1 fy - s1 fx), l2 (c2 fy - s2 fx)) */
     const double l1fx = l1 * fx, l1fy = l1 * fy;
     const double l2fx = l2 * fx, l2fy = l2 * fy;
+    const rk4_held held = {tau1, tau2, l1fx, l1fy, l2fx, l2fy};
     const int n = p->substeps;
     const double dt = h / (double)n;
     const double half = 0.5 * dt;
@@ -272,81 +307,28 @@ cm_fault cm_arm_plant_step(cm_arm_plant *p, double t, double h, double tau1, dou
         double a11e = m11 + m_end * l11, a22e = m22 + m_end * l22, kme = k + m_end * l12;
         double pe = a11e * a22e;
 
-        /* stage 1, at (q, q'); each stage: sd, cd = sin, cos(theta2 - theta1), a12 = k_m cd, b, q'' = A^-1 b */
-        double sd = s2 * c1 - c2 * s1, cd = c2 * c1 + s2 * s1;
-        double a12 = km * cd, ks = km * sd;
-        double b1 = tau1 + c1 * l1fy - s1 * l1fx + ks * w2 * w2;
-        double b2 = tau2 + c2 * l2fy - s2 * l2fx - ks * w1 * w1;
-        double inv = py_div(1.0, pp - a12 * a12, &err);
+        /* stage 1 at (q, q'), the state's pose; stages 2 and 3 at (q, q') + dt/2 (q', q'') of the stage before,
+         * stage 4 at (q, q') + dt (q', q'')_3 (the mid-point's mass terms for 2 and 3, the end's for 4) */
+        double u1, v1, u2, v2, u3, v3, u4, v4;
+        rk4_stage(&held, s1, c1, s2, c2, w1, w2, a11, a22, km, pp, &u1, &v1, &err);
         if (err) {
             goto diverged;
         }
-        double u1 = (a22 * b1 - a12 * b2) * inv, v1 = (a11 * b2 - a12 * b1) * inv; /* q'' at stage 1 */
-        /* stage 2, at (q, q') + dt/2 (q', q'')_1 */
-        double x1 = q1 + half * w1, x2 = q2 + half * w2;
         double y1 = w1 + half * u1, y2 = w2 + half * v1;
-        s1 = py_sin(x1, &err);
-        c1 = py_cos(x1, &err);
-        s2 = py_sin(x2, &err);
-        c2 = py_cos(x2, &err);
+        rk4_stage_at(&held, q1 + half * w1, q2 + half * w2, y1, y2, a11h, a22h, kmh, ph, &u2, &v2, &err);
         if (err) {
             goto diverged;
         }
-        sd = s2 * c1 - c2 * s1;
-        cd = c2 * c1 + s2 * s1;
-        a12 = kmh * cd;
-        ks = kmh * sd;
-        b1 = tau1 + c1 * l1fy - s1 * l1fx + ks * y2 * y2;
-        b2 = tau2 + c2 * l2fy - s2 * l2fx - ks * y1 * y1;
-        inv = py_div(1.0, ph - a12 * a12, &err);
-        if (err) {
-            goto diverged;
-        }
-        double u2 = (a22h * b1 - a12 * b2) * inv, v2 = (a11h * b2 - a12 * b1) * inv;
-        /* stage 3, at (q, q') + dt/2 (q', q'')_2 */
-        x1 = q1 + half * y1;
-        x2 = q2 + half * y2;
         double r1 = w1 + half * u2, r2 = w2 + half * v2;
-        s1 = py_sin(x1, &err);
-        c1 = py_cos(x1, &err);
-        s2 = py_sin(x2, &err);
-        c2 = py_cos(x2, &err);
+        rk4_stage_at(&held, q1 + half * y1, q2 + half * y2, r1, r2, a11h, a22h, kmh, ph, &u3, &v3, &err);
         if (err) {
             goto diverged;
         }
-        sd = s2 * c1 - c2 * s1;
-        cd = c2 * c1 + s2 * s1;
-        a12 = kmh * cd;
-        ks = kmh * sd;
-        b1 = tau1 + c1 * l1fy - s1 * l1fx + ks * r2 * r2;
-        b2 = tau2 + c2 * l2fy - s2 * l2fx - ks * r1 * r1;
-        inv = py_div(1.0, ph - a12 * a12, &err);
-        if (err) {
-            goto diverged;
-        }
-        double u3 = (a22h * b1 - a12 * b2) * inv, v3 = (a11h * b2 - a12 * b1) * inv;
-        /* stage 4, at (q, q') + dt (q', q'')_3 */
-        x1 = q1 + dt * r1;
-        x2 = q2 + dt * r2;
         double e1 = w1 + dt * u3, e2 = w2 + dt * v3;
-        s1 = py_sin(x1, &err);
-        c1 = py_cos(x1, &err);
-        s2 = py_sin(x2, &err);
-        c2 = py_cos(x2, &err);
+        rk4_stage_at(&held, q1 + dt * r1, q2 + dt * r2, e1, e2, a11e, a22e, kme, pe, &u4, &v4, &err);
         if (err) {
             goto diverged;
         }
-        sd = s2 * c1 - c2 * s1;
-        cd = c2 * c1 + s2 * s1;
-        a12 = kme * cd;
-        ks = kme * sd;
-        b1 = tau1 + c1 * l1fy - s1 * l1fx + ks * e2 * e2;
-        b2 = tau2 + c2 * l2fy - s2 * l2fx - ks * e1 * e1;
-        inv = py_div(1.0, pe - a12 * a12, &err);
-        if (err) {
-            goto diverged;
-        }
-        double u4 = (a22e * b1 - a12 * b2) * inv, v4 = (a11e * b2 - a12 * b1) * inv;
         /* y += dt/6 (k1 + 2 k2 + 2 k3 + k4) */
         q1 += sixth * (w1 + 2.0 * (y1 + r1) + e1);
         q2 += sixth * (w2 + 2.0 * (y2 + r2) + e2);
