@@ -153,27 +153,33 @@ def test_a_local_cluster_of_two_workers_runs_every_point_through_the_fmus(fmu_sw
     assert not table.with_name("delay.partial.jsonl").exists()  # the journal goes once the table is complete
 
 
+def _start_cluster(folder, procs, workers=1, env=None):
+    """`dask scheduler` and `dask worker` (``workers`` processes of 1 thread, each with its nanny) as processes on
+    loopback, appended to ``procs`` (the caller kills them); returns the scheduler's address."""
+    scheduler_file = folder / "scheduler.json"
+    procs.append(subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+         "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+        env=ENV, start_new_session=True, stdout=subprocess.DEVNULL, stderr=folder.joinpath("s.log").open("w")))
+    _wait_for(lambda: scheduler_file.exists() and scheduler_file.stat().st_size > 0, 60, "the scheduler file")
+    address = json.loads(scheduler_file.read_text())["address"]
+    procs.append(subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", str(workers),
+         "--host", "127.0.0.1", "--no-dashboard", "--local-directory", str(folder / "w")],
+        env=env or ENV, start_new_session=True, stdout=subprocess.DEVNULL, stderr=folder.joinpath("w.log").open("w")))
+    from distributed import Client
+
+    with Client(address, timeout=30) as c:
+        c.wait_for_workers(workers, timeout=90)
+    return address
+
+
 @pytest.fixture
 def dask_cluster(tmp_path):
-    """`dask scheduler` and `dask worker` (1 thread, with its nanny) as processes on loopback; killed afterwards."""
-    scheduler_file = tmp_path / "scheduler.json"
+    """A scheduler and one worker (with its nanny) as processes on loopback; killed afterwards."""
     procs = []
     try:
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-             "--no-dashboard", "--scheduler-file", str(scheduler_file)],
-            env=ENV, start_new_session=True, stdout=subprocess.DEVNULL, stderr=tmp_path.joinpath("s.log").open("w")))
-        _wait_for(lambda: scheduler_file.exists() and scheduler_file.stat().st_size > 0, 60, "the scheduler file")
-        address = json.loads(scheduler_file.read_text())["address"]
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
-             "--host", "127.0.0.1", "--no-dashboard", "--local-directory", str(tmp_path / "w")],
-            env=ENV, start_new_session=True, stdout=subprocess.DEVNULL, stderr=tmp_path.joinpath("w.log").open("w")))
-        from distributed import Client
-
-        with Client(address, timeout=30) as c:
-            c.wait_for_workers(1, timeout=90)
-        yield address
+        yield _start_cluster(tmp_path, procs)
     finally:
         for p in reversed(procs):
             _kill_group(p)
@@ -317,3 +323,43 @@ def test_a_lost_worker_loses_no_point_and_workers_are_recycled(tmp_path):
     assert len({r["worker_pid"] for r in rows.values()}) >= 3  # replaced and recycled processes took points
     restarts = re.search(r"(\d+) recycled", out)
     assert restarts and int(restarts.group(1)) >= 1
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_sweep_loses_no_point_and_changes_no_number(tmp_path, spawned):
+    """issue 31, item 4: SIGKILL to the worker that runs a point (found through the client: the scheduler's processing, then its pid): Dask
+    re-runs what it held elsewhere; every point is in the table once, with the numbers of an undisturbed sweep."""
+    from distributed import Client
+
+    spec = tmp_path / "quick.toml"
+    spec.write_text(QUICK_SPEC)
+    undisturbed = tmp_path / "undisturbed.parquet"
+    status, _, err = _sweep(spec, "--out", undisturbed, "--in-process", "--workers", "2", "--no-progress")
+    assert status == 0, err
+    release = tmp_path / "release"
+    # point 3 waits for `release`, so that its worker is busy with it when it is killed
+    address = _start_cluster(tmp_path, spawned, workers=2, env=dict(ENV, **{FAULTS_ENV: json.dumps(
+        {"hold": [3, str(release)]})}))
+    table = tmp_path / "killed.parquet"
+    journal = tmp_path / "killed.partial.jsonl"
+    proc = _spawn_sweep(spec, table, "--scheduler", address)
+    spawned.append(proc)
+    with Client(address, timeout=30) as client:
+        def holder():
+            return next((w for w, keys in client.processing().items()
+                         if any(str(k).startswith("comanip-point-3-") for k in keys)), None)
+
+        busy = _wait_for(lambda: _journal_rows(journal) >= 2 and holder(), 180, "point 3 running on a worker")
+        victim = client.run(os.getpid, workers=[busy])[busy]  # answered by its event loop, beside the busy thread
+        os.kill(victim, signal.SIGKILL)
+        _wait_for(lambda: busy not in client.scheduler_info()["workers"], 60, "the scheduler to see it gone")
+    release.write_text("")
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    rows, expected = _rows(table), _rows(undisturbed)
+    assert sorted(rows) == list(range(8)) == sorted(expected)  # every point, once
+    assert rows[3]["worker_pid"] != victim and rows[3]["attempts"] == 1  # lost, not failed: run again elsewhere
+    skip = {"wall_s", "worker", "worker_pid", "worker_points", "wall_time_s", "real_time_factor"}
+    for k in rows:
+        assert {c: v for c, v in rows[k].items() if c not in skip} == \
+               {c: v for c, v in expected[k].items() if c not in skip}, k  # the same numbers, bit for bit

@@ -8,25 +8,23 @@ before any worker starts.  ``run_sweep`` then computes what the table lacks.
 
 Execution (``execute``): a ``distributed.LocalCluster`` of worker processes
 (one per core, one thread each; pythonfmu FMUs in a process share one
-interpreter) started and stopped here, or the cluster of ``--scheduler``.  The
-client feeds each worker at most (threads + 1) points at a time, so a worker
-that has run ``recycle_after`` points is idle, with its results collected,
-when it is restarted by its nanny.  A point's own failure comes back as a row
-(``worker.run_point``); a lost worker's points are re-run by Dask elsewhere;
-a failed point is retried once.  Every finished point is in the journal
-before the next is handled (``table``), so nothing finished is lost.
+interpreter) started and stopped here, or the cluster of ``--scheduler``.  Each
+point is one Dask task; the scheduling is Dask's own (``cluster``): task
+retries for a failed point, ``allowed-failures`` for the points of a lost
+worker, a worker plugin that has the nanny restart a worker after
+``recycle_after`` points.  A point's own failure comes back as a row
+(``worker.run_point``).  Every finished point is in the journal before the
+next is handled (``table``), so nothing finished is lost.
 """
 
 import collections
-import logging
 import os
 import shutil
 import signal
 import sys
 import tempfile
 import time
-import warnings
-from concurrent.futures import ThreadPoolExecutor
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,20 +52,6 @@ DEFAULT_RECYCLE_AFTER = 50  # points per worker process before its nanny restart
 # the cores (each point is one thread of CPU work), and their start and their stop take seconds each
 # (--workers 1000 on 2 cores: ~100 s to stop, 126 tracebacks; issue 31, item 8).
 WORKERS_PER_CORE = 2
-WORKER_WAIT_S = 120.0  # how long to wait for the first worker of a cluster
-MAX_LOST = 3  # a point whose worker vanished this often while it was in flight is recorded as failed
-# The local cluster's workers wake their event loop less often.  Each wake-up takes the GIL from the point
-# being co-simulated in the worker's other thread: Dask's statistical profiler samples that thread's stack
-# every 10 ms, the loop's tick monitor runs every 20 ms, the memory monitor every 100 ms, the system monitor
-# every 500 ms.  Without the profiler and with the others at 1-5 s, a point on one worker costs ~7 % less
-# CPU (docs/sweep.md, "Execution").
-WORKER_CONFIG = {
-    "distributed.worker.profile.enabled": False,
-    "distributed.admin.tick.interval": "1s",
-    "distributed.worker.memory.monitor-interval": "1s",
-    "distributed.admin.system-monitor.interval": "5s",
-}
-LOG_ENV = "COMANIP_SWEEP_LOG"  # the local cluster's log level (default CRITICAL: quiet), e.g. INFO to see it work
 
 
 class SweepError(Error, RuntimeError):
@@ -389,234 +373,119 @@ def check_workers(workers, option="workers"):
     return workers
 
 
-def _client(options, stream, scratch=None, points=None):
-    """(client, cluster): of --scheduler (cluster None), or of a LocalCluster whose workers keep every file they
-    make in ``scratch`` (Dask's scratch space, and TMPDIR: the FMUs they extract, the system's folder)."""
-    from distributed import Client, LocalCluster
+def _client(options, scratch, points):
+    """(client, cluster) of --scheduler (cluster None) or of a LocalCluster of ``--workers`` processes (default
+    one per usable core, never more than ``points``) writing into ``scratch`` (``cluster.start_client``)."""
+    from .cluster import start_client
 
-    if options.scheduler:
-        try:
-            client = Client(options.scheduler, timeout=30)
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"--scheduler {options.scheduler}: cannot connect ({exc})") from None
-        return client, None
-    import dask
-
-    n = check_workers(options.workers, "--workers") or usable_cores()
-    if points is not None:  # no more processes than points to compute: the others would only start and stop
-        n = max(1, min(n, points))
-    level = os.environ.get(LOG_ENV, "CRITICAL").upper()
-    where, config = {}, dict(WORKER_CONFIG)  # the nannies hand the configuration to the worker processes
-    if scratch is not None:
-        tmp = os.path.join(scratch, "tmp")
-        os.makedirs(tmp, exist_ok=True)
-        where = {"local_directory": scratch, "env": {"TMPDIR": tmp}}  # the nannies and workers
-        config["temporary-directory"] = scratch  # the scheduler's own dask-scratch-space
-    from distributed.deploy.spec import SpecCluster
-
-    before = set(SpecCluster._instances)
+    n = max(1, min(check_workers(options.workers, "--workers") or usable_cores(), points))
     try:
-        with warnings.catch_warnings(), dask.config.set(config):
-            warnings.filterwarnings("ignore", message="Port .* is already in use")  # the HTTP endpoint moves off 8787
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=getattr(logging, level, logging.CRITICAL),
-                                   **where)
-    except BaseException:  # Ctrl-C, SIGTERM or a failure while the nannies start (issue 31, item 7)
-        for half_started in set(SpecCluster._instances) - before:
-            _close_quietly(half_started)
-        raise
-    try:
-        return Client(cluster), cluster
-    except BaseException:
-        _close_quietly(cluster)
-        raise
+        return start_client(options.scheduler, n, scratch)
+    except (OSError, TimeoutError) as exc:
+        if not options.scheduler:
+            raise
+        raise SweepError(f"--scheduler {options.scheduler}: cannot connect ({exc})") from None
 
 
-def _close_quietly(cluster):
-    """Close a local cluster that may be half started, saying nothing; Dask's own atexit hook then leaves it alone.
+def _lost_row(task, exc):
+    """The row of a point Dask gave up on: its workers died (KilledWorker) or none was left (NoWorkerError)."""
+    from distributed.scheduler import KilledWorker, NoWorkerError
 
-    Stopped while its nannies start, ``LocalCluster`` has no object to hand back, and Dask's atexit hook
-    (``close_clusters``) would close it at exit with 30-50 lines of "Exception ignored in atexit callback ...
-    AssertionError: Status.init" and "Nanny failed to start": closed here, its worker processes ended, and
-    marked so that the hook skips it.
-    """
-    cluster.shutdown_on_close = False  # distributed.deploy.spec.close_clusters skips it
-    # the nannies' start-up tasks fail as the cluster closes ("Task exception was never retrieved ... Nanny
-    # failed to start"): the command is ending with its own line, asyncio's report of them is noise
-    logging.getLogger("asyncio").disabled = True
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            cluster.close(timeout=10)
-        except BaseException:  # a nanny still starting fails the close's assertion: end its process below
-            pass
-        for worker in list(getattr(cluster, "workers", {}).values()):
-            process = getattr(getattr(worker, "process", None), "process", None)  # Nanny -> WorkerProcess -> process
-            try:
-                if process is not None and process.is_alive():
-                    process.terminate()
-                    process.join(5)
-            except BaseException:
-                pass
+    from .cluster import MAX_LOST, WORKER_WAIT_S
+
+    if isinstance(exc, NoWorkerError):
+        raise SweepError(f"every worker is gone and none came back within {WORKER_WAIT_S:.0f} s") from None
+    if isinstance(exc, KilledWorker):
+        message = (f"its worker process was lost {MAX_LOST} times while it ran or waited "
+                   "(does this point kill the process?)")
+    else:
+        message = f"{type(exc).__name__}: {exc}"
+    return {"point": task["point"], "status": "failed", "message": message}
 
 
 def execute(plan, todo, options, on_row, stream=None, hooks=None):
-    """Compute ``todo`` (tasks of ``plan``) on Dask; ``on_row(row)`` for each point's final row.
+    """Compute ``todo`` (tasks of ``plan``) on Dask; ``on_row(row)`` for each point's final row, as it comes.
 
-    ``hooks`` (for the benchmark): {'on_start': f(client) when the workers are ready and the first points go out,
-    'before_close': f(client) after the last point}.
+    Every point is one Dask task, submitted at once in point order; Dask schedules, retries a failed point
+    (``RETRIES``), re-runs the points of a lost worker (``allowed-failures``) and, with ``recycle_after``,
+    restarts workers (``RecyclePlugin``): see ``cluster``.  ``hooks`` (for the benchmark): {'on_start':
+    f(client) when the workers are ready and before the points go out, 'before_close': f(client) after the
+    last point}.
 
     Returns {'workers': distinct worker processes used, 'restarts', 'retries', 'wall_s'}.
     """
-    from distributed import wait
+    from distributed import as_completed
 
-    from .worker import SystemPlugin, run_point
+    from .cluster import RETRIES, WORKER_WAIT_S, PointFailed, RecyclePlugin, run_point_or_raise
+    from .worker import SystemPlugin
 
     stream = stream or sys.stderr
-    previous = None
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:  # not the main thread
         previous = None
-    client = cluster = None
-    bar = None
-    inflight = {}
-    pool = ThreadPoolExecutor(1, thread_name_prefix="comanip-recycle")
-    plugin_name = None
+    client = cluster = bar = None
+    futures, plugins = {}, []
     start = time.perf_counter()
-    stats = {"restarts": 0, "retries": 0, "pids": set()}
+    pids = set()
+    sweep = f"{plan.fingerprint[:12]}-{uuid.uuid4().hex[:12]}"  # ends every key of this run (a cluster outlives it)
     # a local cluster's workers write only into this folder, removed when the cluster is closed (also at Ctrl-C,
     # SIGTERM: a worker killed by its nanny runs no clean-up of its own)
     scratch = None if options.scheduler else tempfile.mkdtemp(prefix="comanip_sweep_cluster_")
     try:
-        client, cluster = _client(options, stream, scratch, len(todo))
+        client, cluster = _client(options, scratch, len(todo))
         try:
             client.wait_for_workers(1, timeout=WORKER_WAIT_S)
         except TimeoutError:
             raise SweepError(f"no worker joined {options.scheduler or 'the local cluster'} within "
                              f"{WORKER_WAIT_S:.0f} s") from None
-        plugin = SystemPlugin(plan.digest, plan.payload)
-        plugin_name = plugin.name
-        client.register_plugin(plugin, name=plugin_name)
+        plugins.append(SystemPlugin(plan.digest, plan.payload))
+        if options.recycle_after and options.recycle_after > 0:
+            plugins.append(RecyclePlugin(sweep, options.recycle_after))
+        for plugin in plugins:
+            client.register_plugin(plugin, name=plugin.name)
         where = options.scheduler or f"a local cluster of {len(client.nthreads())} worker processes"
         print(f"sweep: running on {where}", file=stream)
         bar = _progress(len(todo), options, stream)
         hooks = hooks or {}
         if "on_start" in hooks:
             hooks["on_start"](client)
-        counts = collections.Counter()
-        queue = collections.deque((t, 1) for t in todo)
-        assigned = collections.Counter()  # worker address -> points given to it in this process's life
-        load = collections.Counter()  # worker address -> points in flight
-        restarts = {}  # worker address -> its restart (a concurrent future)
-        recycle = options.recycle_after if options.recycle_after and options.recycle_after > 0 else None
-        seq = 0
-        lost = collections.Counter()  # point -> times the worker it was given to vanished before its result came
-
-        def record(row):
+        counts, retried = collections.Counter(), 0
+        for task in todo:
+            fut = client.submit(run_point_or_raise, task, sweep, key=f"comanip-point-{task['point']}-{sweep}",
+                                retries=RETRIES, pure=False)
+            futures[fut.key] = (fut, task)
+        for fut in as_completed([f for f, _ in futures.values()]):
+            _, task = futures.pop(fut.key)
+            if fut.status == "finished":
+                row = fut.result()
+            else:
+                exc = fut.exception()
+                row = exc.row if isinstance(exc, PointFailed) else _lost_row(task, exc)
+            fut.release()  # its result leaves the worker (which a recycled worker waits for)
+            failed = _failed_attempts(client, sweep, task["point"])  # Dask's retries of this point are these
+            retried += failed - (row["status"] == "failed" and failed > RETRIES)  # the last one was not retried
+            row["attempts"] = 1 + min(failed, RETRIES)
+            if row.get("worker_pid"):
+                pids.add((row.get("worker"), row["worker_pid"]))
             on_row(row)
             counts[row.get("class") or row["status"]] += 1
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix({c: counts[c] for c in CLASSES if counts[c]}, refresh=False)
-
-        while queue or inflight:
-            for addr, fut in list(restarts.items()):
-                if fut.done():
-                    del restarts[addr]
-                    if fut.exception() is not None and recycle:
-                        recycle = None
-                        print(f"sweep: workers are not recycled (restarting {addr} failed: {fut.exception()}); "
-                              "start them with a nanny", file=stream)
-            workers = client.nthreads()
-            # A point whose worker is gone (killed, recycled, lost with its machine) before its result came
-            # back is given to another: it is pinned to its worker, so Dask would wait for that one forever.
-            for fut, (task, attempt, addr) in list(inflight.items()):
-                if addr not in workers and fut.status != "error":
-                    del inflight[fut]
-                    load[addr] -= 1
-                    fut.cancel()
-                    lost[task["point"]] += 1
-                    if lost[task["point"]] >= MAX_LOST:
-                        record({"point": task["point"], "status": "failed", "attempts": attempt,
-                                "message": f"its worker process was lost {MAX_LOST} times while it ran or waited "
-                                "(does this point kill the process?)"})
-                    else:
-                        queue.appendleft((task, attempt))
-            for addr, nthreads in workers.items():
-                if addr in restarts:
-                    continue
-                while queue and load[addr] < nthreads + 1 and (recycle is None or assigned[addr] < recycle):
-                    task, attempt = queue.popleft()
-                    seq += 1
-                    fut = client.submit(run_point, task, key=f"comanip-point-{task['point']}-{attempt}-{seq}-"
-                                        f"{plan.fingerprint}", workers=[addr], allow_other_workers=False, pure=False)
-                    inflight[fut] = (task, attempt, addr)
-                    assigned[addr] += 1
-                    load[addr] += 1
-                if recycle and queue and assigned[addr] >= recycle and load[addr] == 0:
-                    restarts[addr] = pool.submit(client.restart_workers, [addr], timeout=WORKER_WAIT_S)
-                    stats["restarts"] += 1
-            if not inflight:
-                if not workers and not restarts:
-                    try:
-                        client.wait_for_workers(1, timeout=WORKER_WAIT_S)
-                    except TimeoutError:
-                        raise SweepError("every worker is gone and none came back within "
-                                         f"{WORKER_WAIT_S:.0f} s") from None
-                elif queue:
-                    time.sleep(0.05)  # the workers are being restarted
-                continue
-            try:
-                done, _ = wait(list(inflight), timeout=1.0, return_when="FIRST_COMPLETED")
-            except TimeoutError:  # none finished within the second: look at the workers again
-                continue
-            for fut in done:
-                task, attempt, addr = inflight.pop(fut)
-                load[addr] -= 1
-                if fut.status == "finished":
-                    try:  # the result is fetched from the worker, which may have died since
-                        row = fut.result(timeout=10)
-                    except Exception:  # then the check above gives the point to another worker
-                        inflight[fut] = (task, attempt, addr)
-                        load[addr] += 1
-                        continue
-                elif fut.status == "error":  # Dask gave up on it
-                    exc = fut.exception()
-                    row = {"point": task["point"], "status": "failed", "message": f"{type(exc).__name__}: {exc}"}
-                else:  # cancelled (by the scheduler): another try
-                    queue.appendleft((task, attempt))
-                    continue
-                fut.release()
-                row["attempts"] = attempt
-                if row.get("worker_pid"):
-                    stats["pids"].add((row.get("worker"), row["worker_pid"]))
-                if row["status"] == "failed" and attempt < 2:
-                    queue.appendleft((task, attempt + 1))
-                    stats["retries"] += 1
-                    continue
-                record(row)
         if "before_close" in hooks:
             hooks["before_close"](client)
+        events = _events(client, sweep)
+        if any(e["what"] == "no-nanny" for e in events):
+            print("sweep: workers are not recycled (a worker without a nanny would not come back); start them "
+                  "with a nanny", file=stream)
+        return {"workers": len(pids), "restarts": sum(e["what"] == "recycled" for e in events), "retries": retried,
+                "wall_s": time.perf_counter() - start}
     finally:
         if bar is not None:
             bar.close()
         if client is not None:
-            if inflight:
-                try:
-                    client.cancel(list(inflight), force=True)
-                except Exception:
-                    pass
-            pool.shutdown(wait=False, cancel_futures=True)
-            if plugin_name is not None and options.scheduler:
-                try:  # leave nothing behind on a cluster that outlives the sweep
-                    client.unregister_worker_plugin(plugin_name)
-                except Exception:
-                    pass
-            try:
-                client.close(timeout=30)
-            except Exception:
-                pass
+            _close_client(client, [f for f, _ in futures.values()], plugins if options.scheduler else [])
         if cluster is not None:
             try:
                 cluster.close(timeout=30)
@@ -626,5 +495,31 @@ def execute(plan, todo, options, on_row, stream=None, hooks=None):
             shutil.rmtree(scratch, ignore_errors=True)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-    return {"workers": len(stats["pids"]), "restarts": stats["restarts"], "retries": stats["retries"],
-            "wall_s": time.perf_counter() - start}
+
+
+def _events(client, sweep):
+    """The events this sweep's workers logged (``cluster.EVENT_TOPIC``): failed attempts, recycled workers."""
+    from .cluster import EVENT_TOPIC
+
+    return [e for _, e in client.get_events(EVENT_TOPIC) if isinstance(e, dict) and e.get("sweep") == sweep]
+
+
+def _failed_attempts(client, sweep, point):
+    """How often ``point`` came back failed (each a Dask retry but the last); its worker logged each before its
+    task erred, so the scheduler has them all once the point's final state reaches the client."""
+    return sum(e["what"] == "failed" and e.get("point") == point for e in _events(client, sweep))
+
+
+def _close_client(client, pending, plugins):
+    """Cancel what is still pending, remove this sweep's plugins from a cluster that outlives it, close."""
+    try:
+        if pending:
+            client.cancel(pending, force=True)
+        for plugin in plugins:
+            client.unregister_worker_plugin(plugin.name)
+    except Exception:
+        pass
+    try:
+        client.close(timeout=30)
+    except Exception:
+        pass
