@@ -40,13 +40,13 @@ from dataclasses import dataclass, field
 from ..plant.arm import PAPER_ARM, SINGULARITY_TOLERANCE, ArmParams, arm_constants, check_regular
 from ..plant.errors import Error
 from ..plant.faults import FAULT_DIVERGED, FAULT_INPUT
+from ..plant.ranges import MAX_DELAY_STEPS
 from ..plant.time_grid import MACRO_STEP
 from ..plant.validation import (
     ParameterError,
     check_gains,
     check_schedule,
-    require_integer,
-    require_positive,
+    require,
 )
 from .estimator import IntegratorChainEstimator, psi
 
@@ -62,7 +62,6 @@ __all__ = [
 
 MODE_BASELINE = 0  # compensation only, the paper's "H + LC"
 MODE_ES = 1  # estimate/scale, the paper's "E/S"
-MAX_DELAY_STEPS = 4  # the largest host delay the controller can be told (the design tools judge stability)
 ESTIMATE_BOUND_FACTOR = 10.0  # |F_hat| beyond this many times F_H_max is a fault
 
 
@@ -103,7 +102,7 @@ class ControllerParams:
         if self.mode not in (MODE_BASELINE, MODE_ES) or isinstance(self.mode, bool):
             raise ParameterError("mode", self.mode, "0 (compensation only) or 1 (estimate/scale)")
         mode = int(self.mode)
-        delay = require_integer("delay_steps", self.delay_steps, 0, MAX_DELAY_STEPS)
+        delay = require("Controller", "delay_steps", self.delay_steps)
         n_T, n_T0 = check_schedule(self.T, self.T0, self.Phi, self.h)
         if delay >= n_T0:
             raise ParameterError("delay_steps", self.delay_steps,
@@ -111,7 +110,7 @@ class ControllerParams:
         gains = tuple(check_gains(self.gains, self.M_min, self.M_max))
         object.__setattr__(self, "mode", mode)
         object.__setattr__(self, "delay_steps", delay)
-        object.__setattr__(self, "F_H_max", require_positive("F_H_max", self.F_H_max))
+        object.__setattr__(self, "F_H_max", require("Controller", "F_H_max", self.F_H_max))
         object.__setattr__(self, "gains", gains)
         object.__setattr__(self, "n_T", n_T)
         object.__setattr__(self, "n_T0", n_T0)

@@ -6,14 +6,14 @@ Each entry: name -> (default, unit, description).
 """
 
 from ..plant.parameters import ARM_PARAMETERS, make_arm, merged
+from ..plant.ranges import MAX_P, fmi_bounds
 from ..plant.time_grid import MACRO_STEP
-from ..plant.validation import require_integer
-from .controller import MAX_DELAY_STEPS, ControllerParams, EstimateScaleController
+from ..plant.validation import require
+from .controller import ControllerParams, EstimateScaleController
 
 __all__ = ["CONTROLLER_PARAMETERS", "CONTROLLER_RANGES", "HOST_PARAMETERS", "MAX_P", "DEFAULT_DELAY_STEPS",
            "controller_params", "make_controller", "split_parameters"]
 
-MAX_P = 5
 # Jacobi-like hosts (libcosim, ecos, Simulink's FMU block, OMSimulator) apply the output one step
 # later than a Gauss-Seidel master; with the paper's gains this setting is stable for host delays
 # of 0, 1 and 2 steps over [10, 50] kg (docs/importing-the-controller-fmu.md).
@@ -47,29 +47,15 @@ CONTROLLER_PARAMETERS = dict(
 # them out, and a master that knows its scheme sets them (docs/design.md, "Host delay").
 HOST_PARAMETERS = ("delay_steps",)
 
-# [min, max] of the parameters whose range does not depend on another parameter (FMI min/max;
-# None: unbounded).  The validation rules (plant/validation.py, controller.py) are the authority:
-# a strict "> 0" is declared min 0.  tests/test_parameter_ranges.py checks that both agree.
-CONTROLLER_RANGES = {
-    **{name: (0.0, None) for name in ("l1", "l2", "m1", "m2", "J1", "J2")},
-    "p": (1, MAX_P),
-    "K_0": (0.0, None),
-    "T": (0.0, None),
-    "T0": (0.0, None),
-    "Phi": (0.0, None),
-    "M_min": (0.0, None),
-    "M_max": (0.0, None),
-    "h": (0.0, None),
-    "mode": (0, 1),
-    "delay_steps": (0, MAX_DELAY_STEPS),
-    "F_H_max": (0.0, None),
-}
+# [min, max] the Controller FMU declares (FMI min/max; None: unbounded): the parameter table's
+# (plant/ranges.py), whose rules the validation applies; a strict "> 0" is declared min 0.
+CONTROLLER_RANGES = fmi_bounds("Controller")
 
 
 def controller_params(values=None):
     """Validated ControllerParams from Controller parameter values."""
     v = merged(CONTROLLER_PARAMETERS, values or {}, "Controller")
-    p = require_integer("p", v["p"], 1, MAX_P)
+    p = require("Controller", "p", v["p"])
     return ControllerParams(
         arm=make_arm(v),
         gains=tuple(v[f"K_{i}"] for i in range(p + 1)),

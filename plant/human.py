@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 from .time_grid import MACRO_STEP
-from .validation import check_human, check_step, require_finite
+from .validation import check_human, check_step, require
 
 __all__ = ["HumanParams", "HumanOperator", "minimum_jerk"]
 
@@ -35,8 +35,8 @@ class HumanParams:
 
     def __post_init__(self):
         check_human(self.K, self.T_z, self.T_p, self.F_max, self.t_move)
-        require_finite("dx_d", self.dx_d)
-        require_finite("dy_d", self.dy_d)
+        require("Human", "dx_d", self.dx_d)
+        require("Human", "dy_d", self.dy_d)
 
 
 def minimum_jerk(t, t_move):

@@ -32,11 +32,11 @@ from .arm import PAPER_ARM, arm_constants
 from .errors import Error
 from .faults import FAULT_DIVERGED
 from .mass_laws import PAPER_MASS
-from .validation import require_finite, require_integer
+from .ranges import MAX_SUBSTEPS
+from .validation import require, require_finite
 
 __all__ = ["ArmPlant", "PAPER_Q0", "PlantDiverged", "MAX_SUBSTEPS"]
 
-MAX_SUBSTEPS = 1000  # Runge-Kutta steps per macro step: more only costs time (1 -> 2 moves the paper run 2.6e-14 m)
 
 # Paper scenario initial angles (pi/6, 2 pi/3) [rad]: load at (0.2196, 0.8196) m.
 PAPER_Q0 = (math.pi / 6.0, 2.0 * math.pi / 3.0)
@@ -60,8 +60,8 @@ class ArmPlant:
     def __init__(self, arm=PAPER_ARM, mass_law=PAPER_MASS, q0=PAPER_Q0, dq0=(0.0, 0.0), substeps=1):
         self.arm = arm
         self.mass_law = mass_law
-        self.substeps = require_integer("substeps", substeps, 1, MAX_SUBSTEPS)
-        self.q0 = (require_finite("q1_0", q0[0]), require_finite("q2_0", q0[1]))
+        self.substeps = require("Plant", "substeps", substeps)
+        self.q0 = (require("Plant", "q1_0", q0[0]), require("Plant", "q2_0", q0[1]))
         self.dq0 = (require_finite("dq1_0", dq0[0]), require_finite("dq2_0", dq0[1]))
         l1, l2 = arm.l1, arm.l2
         m11, m22, k = arm_constants(arm)

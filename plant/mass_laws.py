@@ -3,7 +3,7 @@
 import bisect
 import math
 
-from .validation import ParameterError, require_finite, require_nonnegative, require_positive
+from .validation import ParameterError, require, require_nonnegative, require_positive
 
 __all__ = ["ExponentialMass", "ConstantMass", "PiecewiseLinearMass", "PAPER_MASS"]
 
@@ -12,9 +12,9 @@ class ExponentialMass:
     """m(t) = m_final + m_delta * exp(-t / m_tau) (paper: 10 + 40 exp(-t/2))."""
 
     def __init__(self, m_final=10.0, m_delta=40.0, m_tau=2.0):
-        self.m_final = require_positive("m_final", m_final)
-        self.m_delta = require_finite("m_delta", m_delta)
-        self.m_tau = require_positive("m_tau", m_tau)
+        self.m_final = require("Plant", "m_final", m_final)
+        self.m_delta = require("Plant", "m_delta", m_delta)
+        self.m_tau = require("Plant", "m_tau", m_tau)
         if self.m_final + min(self.m_delta, 0.0) <= 0.0:
             raise ParameterError("m_delta", m_delta, f"> -m_final = {-self.m_final!r} (mass stays positive)")
 

@@ -10,8 +10,9 @@ import math
 
 from .arm import ArmParams
 from .human import HumanOperator, HumanParams
-from .integrator import MAX_SUBSTEPS, ArmPlant
+from .integrator import ArmPlant
 from .mass_laws import ExponentialMass
+from .ranges import MAX_SUBSTEPS, fmi_bounds
 from .time_grid import MACRO_STEP
 from .validation import ParameterError
 
@@ -48,12 +49,11 @@ HUMAN_PARAMETERS = {
 }
 
 
-# [min, max] of the parameters whose range does not depend on another parameter (FMI min/max;
-# None: unbounded).  The validation rules (validation.py) are the authority; a strict "> 0" is
-# declared min 0.  tests/test_parameter_ranges.py checks that both agree.
-ARM_RANGES = {name: (0.0, None) for name in ARM_PARAMETERS}
-PLANT_RANGES = dict(ARM_RANGES, m_final=(0.0, None), m_tau=(0.0, None), substeps=(1, MAX_SUBSTEPS))
-HUMAN_RANGES = {"K": (0.0, None), "T_z": (0.0, None), "T_p": (0.0, None), "F_max": (0.0, None), "t_move": (0.0, None)}
+# [min, max] the FMUs declare (FMI min/max; None: unbounded): the parameter table's (ranges.py), whose
+# rules the validation applies; a strict "> 0" is declared min 0.
+ARM_RANGES = {name: bounds for name, bounds in fmi_bounds("Plant").items() if name in ARM_PARAMETERS}
+PLANT_RANGES = fmi_bounds("Plant")
+HUMAN_RANGES = fmi_bounds("Human")
 
 
 def merged(table, values, component):

@@ -3,11 +3,15 @@
 Every rule the plant, the human model and the controller impose on their
 parameters lives here, so the numerical core, the FMUs and the command line
 report a bad value with the same one-line message: the parameter's name, the
-value given and the allowed range.  Standard library only (runs inside FMUs).
+value given and the allowed range.  A parameter's own range is its row in
+``ranges.RANGES`` (``require``); the rules that tie parameters together
+(T0 < T, M_max >= M_min, the gains) are the ``check_*`` functions below.
+Standard library only (runs inside FMUs).
 """
 
 import math
 
+from . import ranges
 from .errors import Error
 from .faults import FAULT_DIVERGED, FAULT_PARAMETER
 from .time_grid import STEP_RTOL
@@ -15,6 +19,7 @@ from .time_grid import STEP_RTOL
 __all__ = [
     "ParameterError",
     "SingularJacobianError",
+    "require",
     "require_finite",
     "require_positive",
     "require_nonnegative",
@@ -98,6 +103,19 @@ def require_integer(name, value, minimum, maximum=None):
     return int(v)
 
 
+def require(component, name, value, label=None):
+    """``value`` of ``component``'s parameter ``name`` checked with its row's rule (``ranges.RANGES``); returns it
+    (a float, or an int for an integer).  ``label``: the name the message gives (default ``name``)."""
+    r = ranges.row(component, name)
+    label = label or name
+    if r.rule == ranges.INTEGER:
+        return require_integer(label, value, r.low, r.high)
+    return _SINGLE[r.rule](label, value)
+
+
+_SINGLE = {ranges.POSITIVE: require_positive, ranges.NONNEGATIVE: require_nonnegative, ranges.FINITE: require_finite}
+
+
 def require_multiple_of_step(name, value, h):
     """``value`` must be a whole number (>= 1) of macro steps ``h``; returns that number."""
     ratio = value / h
@@ -115,14 +133,14 @@ def check_step(h):
 
 
 def check_arm(l1, l2, m1, m2, J1, J2, prefix=""):
-    """Link lengths [m], masses [kg] and inertias [kg m^2] must all be positive."""
-    for name, value in (("l1", l1), ("l2", l2), ("m1", m1), ("m2", m2), ("J1", J1), ("J2", J2)):
-        require_positive(prefix + name, value)
+    """Link lengths [m], masses [kg] and inertias [kg m^2], each by its row (``ranges.ARM_NAMES``: > 0)."""
+    for name, value in zip(ranges.ARM_NAMES, (l1, l2, m1, m2, J1, J2)):
+        require("Plant", name, value, prefix + name)
 
 
 def check_mass_range(M_min, M_max):
     """0 < M_min <= M_max [kg]."""
-    lo = require_positive("M_min", M_min)
+    lo = require("Controller", "M_min", M_min)
     hi = require_finite("M_max", M_max)
     if not hi >= lo:
         raise ParameterError("M_max", M_max, f">= M_min = {M_min!r}")
@@ -131,11 +149,11 @@ def check_mass_range(M_min, M_max):
 
 def check_cycle(T, T0, Phi):
     """0 < T0 < T [s]; Phi >= 0.  Returns (T, T0, Phi) as floats."""
-    T = require_positive("T", T)
-    T0 = require_positive("T0", T0)
+    T = require("Controller", "T", T)
+    T0 = require("Controller", "T0", T0)
     if not T0 < T:
         raise ParameterError("T0", T0, f"0 < T0 < T = {T!r} s")
-    return T, T0, require_nonnegative("Phi", Phi)
+    return T, T0, require("Controller", "Phi", Phi)
 
 
 def check_schedule(T, T0, Phi, h):
@@ -173,8 +191,5 @@ def check_gains(gains, M_min, M_max):
 def check_human(K, T_z, T_p, F_max, t_move):
     """Human model H(s) = K (T_z s + 1)/(T_p s + 1): K > 0 [N/m], T_z >= 0 [s], T_p > 0 [s],
     saturation F_max > 0 [N], minimum-jerk duration t_move >= 0 [s]."""
-    require_positive("K", K)
-    require_nonnegative("T_z", T_z)
-    require_positive("T_p", T_p)
-    require_positive("F_max", F_max)
-    require_nonnegative("t_move", t_move)
+    for name, value in (("K", K), ("T_z", T_z), ("T_p", T_p), ("F_max", F_max), ("t_move", t_move)):
+        require("Human", name, value)

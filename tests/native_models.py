@@ -32,7 +32,8 @@ PLANT_C = Path(comanip.plant.__file__).parent / "c"
 CONTROLLER_C = Path(comanip.controller.__file__).parent / "c"
 SOURCES = tuple([PLANT_C / name for name in ("comanip_c.c", "validation.c", "arm_plant.c", "human.c")]
                 + [CONTROLLER_C / "controller.c"])
-HEADERS = tuple([PLANT_C / name for name in ("comanip_c.h", "validation.h", "arm_plant.h", "human.h")]
+HEADERS = tuple([PLANT_C / name for name in ("comanip_c.h", "comanip_ranges.h", "validation.h", "arm_plant.h",
+                                             "human.h")]
                 + [CONTROLLER_C / "controller.h"])
 FAULT_NAMES = ("ok", "diverged", "parameter", "step", "call", "input", "failed")  # cm_fault's order
 

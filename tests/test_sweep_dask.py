@@ -327,8 +327,9 @@ def test_a_lost_worker_loses_no_point_and_workers_are_recycled(tmp_path):
 
 @pytest.mark.slow
 def test_a_worker_killed_mid_sweep_loses_no_point_and_changes_no_number(tmp_path, spawned):
-    """issue 31, item 4: SIGKILL to the worker that runs a point (found through the client: the scheduler's processing, then its pid): Dask
-    re-runs what it held elsewhere; every point is in the table once, with the numbers of an undisturbed sweep."""
+    """issue 31, item 4: SIGKILL to the worker that runs a point (found through a client: the scheduler's
+    processing, then the worker's pid): Dask re-runs what it held elsewhere; every point is in the table once,
+    with the numbers of an undisturbed sweep."""
     from distributed import Client
 
     spec = tmp_path / "quick.toml"

@@ -37,7 +37,7 @@ cm_fault cm_controller_params_check(const cm_controller_params *v, cm_message *w
     char r[40];
     double n_T, n_T0;
     /* controller_params: p first, then make_arm (ArmParams: check_arm), then ControllerParams.__post_init__ */
-    cm_fault f = cm_require_integer("p", v->p, 1, CM_MAX_P, why);
+    cm_fault f = cm_require_integer("p", v->p, CM_CONTROLLER_P_MIN, CM_CONTROLLER_P_MAX, why);
     if (f == CM_OK) {
         f = cm_check_arm(v->l1, v->l2, v->m1, v->m2, v->J1, v->J2, "", why);
     }
@@ -48,7 +48,8 @@ cm_fault cm_controller_params_check(const cm_controller_params *v, cm_message *w
         return cm_parameter_error(why, "mode", cm_repr_int(r, sizeof r, v->mode),
                                   "0 (compensation only) or 1 (estimate/scale)");
     }
-    f = cm_require_integer("delay_steps", v->delay_steps, 0, CM_MAX_DELAY_STEPS, why);
+    f = cm_require_integer("delay_steps", v->delay_steps, CM_CONTROLLER_DELAY_STEPS_MIN,
+                           CM_CONTROLLER_DELAY_STEPS_MAX, why);
     if (f == CM_OK) {
         f = cm_check_schedule(v->T, v->T0, v->Phi, v->h, &n_T, &n_T0, why);
     }

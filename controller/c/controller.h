@@ -11,9 +11,8 @@
 #define COMANIP_CONTROLLER_H
 
 #include "comanip_c.h"
+#include "comanip_ranges.h" /* CM_MAX_P, CM_MAX_DELAY_STEPS, the integer ranges: generated from plant/ranges.py */
 
-#define CM_MAX_P 5           /* controller/parameters.py MAX_P */
-#define CM_MAX_DELAY_STEPS 4 /* controller/controller.py MAX_DELAY_STEPS */
 #define CM_MODE_BASELINE 0   /* H + LC */
 #define CM_MODE_ES 1         /* E/S */
 

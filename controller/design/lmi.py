@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from comanip.plant.errors import Error
+from comanip.plant.ranges import MAX_P
 from comanip.plant.validation import ParameterError, check_gains, check_mass_range, require_integer, require_positive
 
 from .jsonable import jsonable
@@ -52,7 +53,6 @@ __all__ = [
     "MAX_P",
 ]
 
-MAX_P = 5  # the controller supports p = 1..5 (controller.parameters.MAX_P)
 _FEAS_TOL = 1e-7  # accepted LMI violation, relative to lambda_max(P~), when checking a solver's P~
 _ACCEPTED = ("optimal", "optimal_inaccurate")
 _INFEASIBLE = ("infeasible", "infeasible_inaccurate")

@@ -112,7 +112,7 @@ cm_fault cm_arm_plant_init(cm_arm_plant *p, const cm_plant_params *v, cm_message
         f = exponential_mass(v->m_final, v->m_delta, v->m_tau, why);
     }
     if (f == CM_OK) {
-        f = cm_require_integer("substeps", v->substeps, 1, CM_MAX_SUBSTEPS, why);
+        f = cm_require_integer("substeps", v->substeps, CM_PLANT_SUBSTEPS_MIN, CM_PLANT_SUBSTEPS_MAX, why);
     }
     if (f == CM_OK) {
         f = cm_require_finite("q1_0", v->q1_0, why);

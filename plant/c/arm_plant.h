@@ -12,8 +12,7 @@
 #define COMANIP_ARM_PLANT_H
 
 #include "comanip_c.h"
-
-#define CM_MAX_SUBSTEPS 1000 /* plant/integrator.py MAX_SUBSTEPS */
+#include "comanip_ranges.h" /* CM_MAX_SUBSTEPS, the Plant's integer ranges: generated from plant/ranges.py */
 
 /* PLANT_PARAMETERS (plant/parameters.py): arm [m, kg, kg m^2], initial angles [rad], mass law
  * m(t) = m_final + m_delta exp(-t / m_tau) [kg, s], RK4 steps per macro step */
