@@ -6,7 +6,10 @@
 * :mod:`.sampling` -- stability of the sampled-data estimator loop as controller/controller.py
   runs it at the macro step h (spectral radius over mass and h), with the host's delay;
 * :mod:`.delays` -- LMI gains lowered to the largest rho stable for several host delays at once;
-* :mod:`.cycle` -- choosing T and T0, Psi of eq. 31, with a warning for every rule broken.
+* :mod:`.cycle` -- choosing T and T0, Psi of eq. 31, with a warning for every rule broken;
+* :mod:`.loop_matrices` -- the complete sampled loop's step matrices, one-cycle monodromy and radius
+  (numpy) at given h, T, T0, Phi, gains, D, D^, s, mass and human, and its ``control.StateSpace``
+  objects (python-control, the optional extra ``control``): docs/design-api.md.
 
 cvxpy and matplotlib are imported only inside the functions that need them, and each module only when
 one of its names is first used (``design.jsonable`` alone needs numpy).
@@ -25,6 +28,9 @@ _WHERE = {
     "plot_spectral_radius": "sampling", "sample_analysis": "sampling", "spectral_radius": "sampling",
     "spectral_radius_grid": "sampling",
     "settling_time_5pct": "settling", "step_error": "settling",
+    "ControlMissing": "loop_matrices", "LoopMatrices": "loop_matrices", "cycle_matrices": "loop_matrices",
+    "cycle_state_space": "loop_matrices", "loop_spec": "loop_matrices", "spectral_radius_of": "loop_matrices",
+    "step_matrices": "loop_matrices", "step_state_spaces": "loop_matrices",
 }
 
 
@@ -38,6 +44,14 @@ def __getattr__(name):
 
 
 __all__ = [
+    "ControlMissing",
+    "LoopMatrices",
+    "cycle_matrices",
+    "cycle_state_space",
+    "loop_spec",
+    "spectral_radius_of",
+    "step_matrices",
+    "step_state_spaces",
     "AnalysisResult",
     "CycleResult",
     "DelaySynthesisResult",

@@ -130,7 +130,8 @@ class LoopSpec:
     (the controller's l1 l2 m1 m2 J1 J2 = s x the plant's); pose: (theta1, theta2) [rad], 'target'
     (default: the paper's final pose) or 'initial' (q0 = (pi/6, 2 pi/3)); h: macro step [s];
     parameters: further flat {'Component.name': value} (e.g. Controller.p, Controller.K_i,
-    Controller.T0, Human.K); Controller.l*/m*/J* given there override s.
+    Controller.T0, Human.K); Controller.l*/m*/J* given there override s; a Controller.h there must
+    equal h (ValueError otherwise).
     """
 
     m: float
@@ -140,6 +141,12 @@ class LoopSpec:
     pose: object = "target"
     h: float = MACRO_STEP
     parameters: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        ch = self.parameters.get("Controller.h")
+        if ch is not None and float(ch) != float(self.h):  # one controller sample per macro step, as in the runs
+            raise ValueError(f"Controller.h = {float(ch):g} s differs from the macro step h = {float(self.h):g} s: "
+                             "the analysis has the controller sample once per macro step (give h = Controller.h)")
 
     def flat_parameters(self):
         """The flat parameter dict for the project's factories: constant mass, pose, delay_steps, s-scaled arm."""
