@@ -63,7 +63,7 @@ def loop_spec(m, *, h=None, T=None, T0=None, Phi=None, gains=None, D=0, D_hat=No
     """
     p = dict(parameters or {})
     named = {"Controller.T": T, "Controller.T0": T0, "Controller.Phi": Phi, "Controller.M_min": M_min,
-             "Human.K": K, "Human.Tz": Tz, "Human.Tp": Tp}
+             "Human.K": K, "Human.T_z": Tz, "Human.T_p": Tp}
     p.update({k: float(v) for k, v in named.items() if v is not None})
     if gains is not None:
         gains = [float(g) for g in gains]

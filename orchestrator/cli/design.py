@@ -4,10 +4,12 @@
     comanip design synthesize [--p P] [--Kp KP] [--mass MMIN MMAX] [--rho RHO] [--step H]
                               [--delay-steps D[,D..]] [--compensation N] [--max-radius R] [--json] [--write-ssv FILE]
     comanip design sample     [--gains K0,..,Kp] [--mass MMIN MMAX] [--step H] [--arm-inertia paper|KG[,KG]]
-                              [--delay-steps D[,D..]] [--compensation N] [--plot FILE] [--json]
+                              [--delay-steps D[,D..]] [--compensation N] [--set C.p=V].. [--ssv FILE].. [--plot FILE]
+                              [--json]
     comanip design cycle      [--T T] [--T0 T0] [--Phi PHI] [--settling S] [--step H] [--json]
-    comanip design floquet    [--mass M | --mass-range MLO MHI] [--delay-steps D] [--compensation N]
-                              [--model-error S] [--pose target|initial|Q1,Q2] [--set C.p=V].. [--grid N] [--json]
+    comanip design floquet    [--mass M | --mass-range MLO MHI] [--delay-steps D] [--compensation N] [--step H]
+                              [--model-error S] [--pose target|initial|Q1,Q2] [--set C.p=V].. [--ssv FILE]..
+                              [--grid N] [--json]
 
 ``sample`` covers the estimation loop alone (pure load, the estimator and the host delay); ``floquet``
 the complete sampled closed loop over one cycle T (arm linearised at a pose, constant load, human,
@@ -19,6 +21,8 @@ Every flag defaults to the paper's case (gains 1e5,-5; mass 10..50 kg; h = 1e-4 
 T = 10 ms, T0 = 5 ms, Phi = 3).  ``--delay-steps`` is the host's extra delay in macro steps (0 Gauss-Seidel,
 1 Jacobi-like hosts such as libcosim, ecos, Simulink); ``--compensation`` the controller's delay_steps
 parameter (default: the same as each host delay).  Human-readable by default, one JSON object with ``--json``.
+``floquet`` and ``sample`` analyse the parameters given (``--ssv`` files, then ``--set``, then the options) and
+refuse, with one line, a value they cannot honour or one an option contradicts (``design_params``).
 Exit status: 0 ok; 1 a negative answer (analyze: not certifiable, sample: unstable somewhere in
 the mass range, floquet: unstable at the mass or over the whole range); 2 a user error (one line); 3 the
 SDP solver failed ("solver failed: ...").
@@ -298,17 +302,21 @@ def _delay_list(text):
 def _cmd_sample(args):
     from comanip.controller.design import plot_spectral_radius, sample_analysis
 
-    gains = parse_gains(args.gains)
+    from .design_params import design_settings, sample_point
+
+    params = design_settings(args)
+    gains, h, compensation = sample_point(args, params)
     inertia = _arm_inertia(args.arm_inertia)
-    s = sample_analysis(gains, args.mass[0], args.mass[1], args.step, arm_inertia=inertia,
-                        delay_steps=_delay_list(args.delay_steps), compensation=args.compensation)
+    s = sample_analysis(gains, args.mass[0], args.mass[1], h, arm_inertia=inertia,
+                        delay_steps=_delay_list(args.delay_steps), compensation=compensation)
     if args.plot:
         try:
-            plot_spectral_radius(args.plot, gains, args.mass[0], args.mass[1], args.step, arm_inertia=inertia)
+            plot_spectral_radius(args.plot, gains, args.mass[0], args.mass[1], h, arm_inertia=inertia)
         except OSError as exc:
             raise UserError(f"cannot write {args.plot}: {exc.strerror or exc}") from None
     if args.json:
         d = s.to_dict()
+        d["parameters"] = params
         if args.plot:
             d["plot"] = args.plot
         _emit_json(d)
@@ -317,20 +325,6 @@ def _cmd_sample(args):
         if args.plot:
             print(f"wrote {args.plot}")
     return 0 if s.stable else 1
-
-
-def _floquet_settings(args):
-    """{'Component.name': value} of --set: names, types, the 32-bit range and min/max checked by the rule of every
-    other command (``scenario.values``) against the models' parameter tables (``scenario.tables``)."""
-    from ..scenario.tables import model_tables
-    from ..scenario.values import Setting, check_value, parse_assignment
-
-    models = model_tables()
-    out = {}
-    for text in args.set:
-        key, value = parse_assignment(text, models, "--set")
-        out[key] = check_value(key, Setting(value, f"--set {text}", True), models.fmus[key.partition(".")[0]])
-    return out
 
 
 def _pose_arg(text):
@@ -367,20 +361,22 @@ def _floquet_text(head, mono=None, bound=None):
 def _cmd_floquet(args):
     from comanip.controller.design.floquet import LoopSpec, _pose, boundary, monodromy
 
+    from .design_params import design_settings, floquet_point
+
     if args.delay_steps < 0 or (args.compensation is not None and args.compensation < 0):
         raise UserError("--delay-steps and --compensation: integers >= 0 [macro steps]")
     if not args.model_error > 0:
         raise UserError(f"--model-error {args.model_error:g}: must be > 0 (the controller's arm = s x the plant's)")
-    params = _floquet_settings(args)
-    D_hat = args.delay_steps if args.compensation is None else args.compensation
-    mass = args.mass if args.mass_range is None else args.mass_range[0]
+    params = design_settings(args)
+    mass, h, D_hat = floquet_point(args, params)
     if not mass > 0:
         raise UserError(f"--mass {mass:g}: must be > 0 kg")
-    spec = LoopSpec(m=mass, D=args.delay_steps, D_hat=D_hat, s=args.model_error, pose=args.pose, parameters=params)
+    spec = LoopSpec(m=mass, D=args.delay_steps, D_hat=D_hat, s=args.model_error, pose=args.pose, h=h,
+                    parameters=params)
     try:
         q = _pose(args.pose, params)
         head = (f"full-cycle stability: host delay D = {args.delay_steps}, compensation D^ = {D_hat}, model error "
-                f"s = {args.model_error:g}, pose ({q[0]:.4f}, {q[1]:.4f}) rad, constant load")
+                f"s = {args.model_error:g}, h = {h:g} s, pose ({q[0]:.4f}, {q[1]:.4f}) rad, constant load")
         if args.mass_range is None:
             mono = monodromy(spec, args.eps)
             result = {"spectral_radius": mono.spectral_radius, "stable": mono.spectral_radius < 1,
@@ -415,7 +411,7 @@ def _cmd_floquet(args):
         if isinstance(exc, ParameterError):
             raise
         raise UserError(f"--pose: {exc}") from None
-    result.update(delay_steps=args.delay_steps, compensation=D_hat, model_error=args.model_error,
+    result.update(delay_steps=args.delay_steps, compensation=D_hat, model_error=args.model_error, step_s=h,
                   pose_rad=list(q), parameters=params)
     if args.json:
         from comanip.controller.design.jsonable import jsonable
@@ -459,6 +455,11 @@ def add_parser(subparsers, name, help_text):
         p.add_argument("--compensation", type=int, default=None, metavar="N",
                        help="the controller's delay_steps parameter (default: the same as each host delay)")
 
+    def settings(p, what):
+        p.add_argument("--set", action="append", default=[], metavar="C.p=V", help=f"{what}; repeatable")
+        p.add_argument("--ssv", action="append", default=[], metavar="FILE",
+                       help="parameter values from an SSV file (before --set), repeatable")
+
     def out(p, ssv=False):
         p.add_argument("--json", action="store_true", help="print one JSON object")
         if ssv:
@@ -492,10 +493,13 @@ def add_parser(subparsers, name, help_text):
                                    "estimator, the host delay and its compensation) at the macro step h. It does not "
                                    "cover the whole cycle (arm, human, estimate/apply switching): for that, comanip "
                                    "design floquet (docs/stability.md compares both with simulation).")
-    m.add_argument("--gains", default="1e5,-5", metavar="K0,..,Kp", help="estimator gains (default: 1e5,-5)")
+    m.add_argument("--gains", default=None, metavar="K0,..,Kp",
+                   help="estimator gains (default: Controller.p, K_i of --set/--ssv, else 1e5,-5)")
     mass(m)
-    m.add_argument("--step", type=float, default=MACRO_STEP, metavar="H", help="macro step h [s] (default 1e-4)")
+    m.add_argument("--step", type=float, default=None, metavar="H",
+                   help="macro step h [s] (default: Controller.h of --set/--ssv, else 1e-4)")
     delays(m)
+    settings(m, "Controller.p, K_0..K_p, h, delay_steps (the estimation loop's; anything else is refused)")
     m.add_argument(
         "--arm-inertia", metavar="paper|KG[,KG]",
         help="arm Cartesian inertia compensated one step late [kg]; 'paper': its eigenvalues at the paper's pose "
@@ -507,7 +511,8 @@ def add_parser(subparsers, name, help_text):
 
     f = sub.add_parser("floquet", help="stability of the complete sampled closed loop over one cycle (monodromy): "
                                        "its spectral radius, the lightest stable constant mass")
-    f.add_argument("--mass", type=float, default=10.0, metavar="M", help="constant load [kg] (default 10)")
+    f.add_argument("--mass", type=float, default=None, metavar="M",
+                   help="constant load [kg] (default: Plant.m_final of --set/--ssv, else 10)")
     f.add_argument("--mass-range", nargs=2, type=float, default=None, metavar=("MLO", "MHI"),
                    help="find the lightest stable constant mass in [MLO, MHI] kg (grid, then bisection to 1 g)")
     f.add_argument("--delay-steps", type=int, default=0, metavar="D",
@@ -519,8 +524,9 @@ def add_parser(subparsers, name, help_text):
                    help="the controller's nominal arm (l, m, J of both links) = S x the plant's (default 1)")
     f.add_argument("--pose", type=_pose_arg, default="target", metavar="target|initial|Q1,Q2",
                    help="the pose to linearise at: the paper's final pose (default), its initial pose, or angles")
-    f.add_argument("--set", action="append", default=[], metavar="C.p=V",
-                   help="any parameter of Plant, Human or Controller (gains, T, T0, Phi, ...), repeatable")
+    f.add_argument("--step", type=float, default=None, metavar="H",
+                   help="macro step h [s] = the controller's sampling step (default: Controller.h, else 1e-4)")
+    settings(f, "any parameter of Plant, Human or Controller (gains, T, T0, Phi, h, Human.K, T_z, T_p, ...)")
     f.add_argument("--grid", type=int, default=119, metavar="N", help="masses on the scan grid (default 119)")
     f.add_argument("--eps", type=float, default=1e-3, help="the perturbation, in scaled units (~N; default 1e-3)")
     out(f)

@@ -156,17 +156,21 @@ def _simulate(task, params):
             sim.close()
 
 
-def floquet_radius(params, scheme):
-    """The spectral radius of the full-cycle monodromy (``comanip design floquet``) at the point's final mass, its
-    host delay (this master: 0 Gauss-Seidel, 1 Jacobi) and its controller; None if it cannot be computed."""
+def floquet_radius(params, scheme, step):
+    """The spectral radius of the full-cycle monodromy (``comanip design floquet``) at the point's own parameters:
+    its final mass (Plant.m_final, the load the run settles with), its macro step ``step`` [s] (= its
+    Controller.h), its host delay (this master: 0 Gauss-Seidel, 1 Jacobi), its compensation and every other
+    Plant, Human and Controller parameter of the point; None if it cannot be computed (a Controller.h that is
+    not the step, a loop or parameters it cannot linearise)."""
     from comanip.controller.design.floquet import LoopSpec, spectral_radius
     from comanip.plant.parameters import PLANT_PARAMETERS
 
     D = 1 if scheme == "jacobi" else 0
     mass = params.get("Plant.m_final", PLANT_PARAMETERS["m_final"][0])
     own = {k: v for k, v in params.items() if k.partition(".")[0] in ("Plant", "Human", "Controller")}
+    own.setdefault("Controller.h", step)
     try:
-        spec = LoopSpec(m=mass, D=D, D_hat=int(params.get("Controller.delay_steps", D)), parameters=own)
+        spec = LoopSpec(m=mass, D=D, D_hat=int(params.get("Controller.delay_steps", D)), h=step, parameters=own)
         return spectral_radius(spec)
     except (ArithmeticError, ValueError, KeyError, TypeError):  # a loop or parameters it cannot linearise
         return None
@@ -212,7 +216,7 @@ def run_point(task):
         row["status"], row["message"] = "failed", f"{type(exc).__name__}: {exc}"
     row["class"] = point_class(row["status"], row["metrics"])
     if task.get("floquet"):
-        row["floquet_radius"] = floquet_radius(params, task["scheme"])
+        row["floquet_radius"] = floquet_radius(params, task["scheme"], task["step"])
     row["wall_s"] = time.perf_counter() - start
     row["worker"] = _worker_name()
     row["worker_pid"] = os.getpid()
