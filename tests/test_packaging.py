@@ -128,7 +128,9 @@ def test_the_wheel_runs_outside_the_source_tree_in_a_fresh_virtual_environment(d
     spec.write_text("stop_time = 0.02\n" + (ROOT / "docs" / "sweep-model-error.toml").read_text())
     swept = run("sweep", spec, "--workers", "2", "--no-progress", timeout=900)
     assert swept.returncode == 0, swept.stdout[-2000:] + swept.stderr[-3000:]
-    assert "sweep: 49 points: 49 stable, 0 saturated, 0 growing, 0 diverged, 0 failed" in swept.stdout
+    # 20 ms is too short to see an unstable loop grow: the 22 points whose radius is above 1 are unstable-predicted
+    assert ("sweep: 49 points: 27 stable, 22 unstable-predicted, 0 saturated, 0 growing, 0 diverged, 0 failed"
+            in swept.stdout)
     assert (work / "results" / "model-error.parquet").is_file()
     api = subprocess.run([str(py), "-c", "import comanip; o = comanip.simulate(stop_time=0.05, "
                           "parameters={'Controller.Phi': 2.0}); print('RESULT', o.plan.modes, "

@@ -439,5 +439,8 @@ def test_the_worked_examples_numbers(m_final, error, expected):
         felt, commanded = expected
         assert row["metrics"]["amplification_felt"] == pytest.approx(felt, abs=0.0005)
         assert row["metrics"]["amplification_commanded"] == pytest.approx(commanded, abs=0.0005)
-        assert row["class"] == ("growing" if (m_final, error) == (2.0, 0.7) else "stable")
+        # (10 kg, s = 1.2) runs quiet for 10 s, but its radius at 10 kg is 1.12 (issue 33): unstable-predicted
+        assert row["class"] == ("growing" if (m_final, error) == (2.0, 0.7) else
+                                "unstable-predicted" if row["floquet_radius"] > 1 else "stable")
+        assert (row["floquet_radius"] > 1) == ((m_final, error) in ((2.0, 0.7), (10.0, 1.2)))
         assert math.isfinite(row["metrics"]["peak_F_H"][0])

@@ -238,7 +238,7 @@ def test_a_killed_sweep_resumes_from_its_journal_and_computes_only_what_is_missi
     status, out, err = _sweep(spec, "--out", table, "--in-process", "--resume", "--workers", "2", "--no-progress")
     assert status == 0, err
     assert "8 points, 5 to compute (3 already in the table)" in err
-    assert "8 points: 8 stable, 0 saturated, 0 growing, 0 diverged, 0 failed (5 computed" in out
+    assert "8 points: 8 stable, 0 unstable-predicted, 0 saturated, 0 growing, 0 diverged, 0 failed (5 computed" in out
     rows = _rows(table)
     assert sorted(rows) == list(range(8)) and not journal.exists()
     for r in before:  # the points finished before the kill were not computed again

@@ -10,6 +10,7 @@ estimation loop alone) honours only the estimator's: Controller.p, K_0..K_p, h a
 """
 
 from comanip.plant.time_grid import MACRO_STEP
+from comanip.plant.validation import require_positive
 
 from .errors import UserError
 
@@ -53,9 +54,7 @@ def _step(args, params):
         raise UserError(f"Controller.h = {float(given):g} s and --step {args.step:g}: the analysis "
                         "has the controller sample once per macro step (give one of them, or the same value)")
     h = args.step if args.step is not None else float(given) if given is not None else MACRO_STEP
-    if not h > 0:
-        raise UserError(f"the macro step h = {h:g} s must be > 0")
-    params["Controller.h"] = h
+    params["Controller.h"] = h = require_positive("h", h)  # ParameterError: one line, as the other commands
     return h
 
 

@@ -13,6 +13,10 @@ In order, the first that holds:
   end: its max over the last ``GROWTH_SPAN_S`` = 0.5 s exceeds the max over the 0.5 s before
   (``estimate_error_growth`` > ``GROWTH_RATIO``) and ``GROWTH_FLOOR_N`` (a settled error wanders
   below that): an unstable loop too slow to diverge within the horizon;
+* ``unstable-predicted``: none of these, but the point's full-cycle spectral radius (``floquet_radius``,
+  ``comanip design floquet`` at the point's parameters) is above 1: the run looks stable, the linearised
+  loop is not -- the horizon was too short for the unstable mode to grow from its seed (a 2 s run at
+  radius 137 can end quiet);
 * ``stable``: none of these.
 
 A run whose human saturated is ``saturated`` whatever its error does (a limit cycle held by the
@@ -22,20 +26,23 @@ The thresholds are module constants, stated in the table's metadata.
 
 from ..cosim.metrics import GROWTH_SPAN_S
 
-__all__ = ["CLASSES", "STABLE", "SATURATED", "GROWING", "DIVERGED", "FAILED", "point_class", "RULE",
-           "SATURATED_SHARE", "GROWTH_RATIO", "GROWTH_FLOOR_N"]
+__all__ = ["CLASSES", "STABLE", "UNSTABLE_PREDICTED", "SATURATED", "GROWING", "DIVERGED", "FAILED", "point_class",
+           "RULE", "SATURATED_SHARE", "GROWTH_RATIO", "GROWTH_FLOOR_N", "RADIUS_STABLE"]
 
 STABLE, SATURATED, GROWING, DIVERGED, FAILED = "stable", "saturated", "growing", "diverged", "failed"
-CLASSES = (STABLE, SATURATED, GROWING, DIVERGED, FAILED)
+UNSTABLE_PREDICTED = "unstable-predicted"
+CLASSES = (STABLE, UNSTABLE_PREDICTED, SATURATED, GROWING, DIVERGED, FAILED)  # from the best to the worst
+RADIUS_STABLE = 1.0  # a full-cycle spectral radius above this predicts an unstable loop
 SATURATED_SHARE = 0.01  # of the run's steps with |F_H| at F_max on either axis
 GROWTH_RATIO = 1.0
 GROWTH_FLOOR_N = 0.05  # [N]
 RULE = {"saturated_share": SATURATED_SHARE, "growth_span_s": GROWTH_SPAN_S, "growth_ratio": GROWTH_RATIO,
-        "growth_floor_N": GROWTH_FLOOR_N}
+        "growth_floor_N": GROWTH_FLOOR_N, "radius_stable": RADIUS_STABLE}
 
 
-def point_class(status, metrics):
-    """The class of a point whose run ended with ``status`` ('ok', 'diverged', 'failed') and gave ``metrics``."""
+def point_class(status, metrics, radius=None):
+    """The class of a point whose run ended with ``status`` ('ok', 'diverged', 'failed') and gave ``metrics``;
+    ``radius``: its predicted full-cycle spectral radius (None: not computed)."""
     if status == "failed":
         return FAILED
     if status == "diverged":
@@ -47,4 +54,6 @@ def point_class(status, metrics):
     growth, last = metrics.get("estimate_error_growth"), metrics.get("estimate_error_last_N")
     if growth is not None and last is not None and growth > GROWTH_RATIO and last > GROWTH_FLOOR_N:
         return GROWING
+    if radius is not None and radius > RADIUS_STABLE:
+        return UNSTABLE_PREDICTED
     return STABLE

@@ -4,8 +4,8 @@ One figure, one panel per metric column (a per-axis metric: its x and y
 panels side by side, on one colour scale):
 
 * two axes on a grid: a heat map, one equal cell per grid value (the median over any other axes), values
-  written in the cells of small grids.  Every point has a class (``classes``: stable, saturated,
-  growing, diverged, failed); a cell whose points are not all stable shows its worst class as a
+  written in the cells of small grids.  Every point has a class (``classes``: stable, unstable-predicted,
+  saturated, growing, diverged, failed); a cell whose points are not all stable shows its worst class as a
   hatch of its own, and the **edge of the stable region** is drawn as a thick line between stable
   cells and the others; failed cells are grey;
 * two axes not on a grid (sampled): a scatter coloured by the metric, each class but stable with a
@@ -25,7 +25,7 @@ from pathlib import Path
 from comanip.plant.errors import Error
 
 from .. import files
-from .classes import CLASSES, DIVERGED, FAILED, GROWING, SATURATED, STABLE
+from .classes import CLASSES, DIVERGED, FAILED, GROWING, SATURATED, STABLE, UNSTABLE_PREDICTED
 from .table import BOOKKEEPING, read_rows
 
 __all__ = ["plot_table", "PlotError", "LABELS", "DEFAULT_METRICS", "CLASS_STYLES"]
@@ -50,12 +50,13 @@ LABELS = {
 }
 # class -> (hatch, edge colour, scatter marker, curve shading); stable has none
 CLASS_STYLES = {
+    UNSTABLE_PREDICTED: ("\\\\", "tab:red", "v", "tab:pink"),
     SATURATED: ("//", "tab:orange", "s", "tab:orange"),
     GROWING: ("..", "tab:purple", "^", "tab:purple"),
     DIVERGED: ("xx", "0.15", "x", "red"),
     FAILED: (None, "0.5", "D", "0.6"),
 }
-_WORST = {c: i for i, c in enumerate(CLASSES)}  # stable < saturated < growing < diverged < failed
+_WORST = {c: i for i, c in enumerate(CLASSES)}  # stable < unstable-predicted < saturated < ... < failed
 
 
 class PlotError(Error, ValueError):
@@ -135,8 +136,15 @@ def _quantile(values, q):
     return v[lo] + (v[hi] - v[lo]) * (k - lo)
 
 
-def _colour_limits(values):
-    """Colour limits that keep a few wild values (near instability) from washing out the rest."""
+RADIUS = "floquet_radius"  # drawn on a log scale with its contour radius = 1 (the predicted stability boundary)
+
+
+def _colour_limits(values, column=None):
+    """Colour limits that keep a few wild values (near instability) from washing out the rest; the radius: all of
+    them (log scale: 0.99 and 2.3e7 both shown), its range widened to hold 1."""
+    if column == RADIUS and values:
+        lo, hi = min(min(values), 0.9), max(max(values), 1.1)
+        return lo, hi
     if not values:
         return 0.0, 1.0
     lo, hi = _quantile(values, 0.03), _quantile(values, 0.97)
@@ -146,8 +154,35 @@ def _colour_limits(values):
 
 
 def _valued(rows, column):
-    """The rows that have a value of ``column`` to show: those whose run ended (not failed, not diverged)."""
+    """The rows that have a value of ``column`` to show: those whose run ended (not failed, not diverged); the
+    radius, a prediction, of every point that has one."""
+    if column == RADIUS:
+        return [r for r in rows if _numeric(r.get(column)) and r[column] > 0]
     return [r for r in rows if _class(r) not in (FAILED, DIVERGED) and _numeric(r.get(column))]
+
+
+def _colours(column, vmin, vmax):
+    """The colour scale's keywords: a log norm for the radius, else linear limits."""
+    if column != RADIUS:
+        return {"vmin": vmin, "vmax": vmax}
+    from matplotlib.colors import LogNorm
+
+    return {"norm": LogNorm(vmin=vmin, vmax=vmax)}
+
+
+def _radius_one(ax, xs, ys, zs, label="radius = 1 (predicted boundary)"):
+    """The contour radius = 1 through the points (xs, ys) with radii zs, where radii lie on both sides of 1."""
+    import numpy as np
+
+    zs = np.asarray(zs, float)
+    if len(zs) < 3 or not (zs.min() < 1.0 < zs.max()):
+        return
+    try:
+        cs = ax.tricontour(xs, ys, np.log10(zs), levels=[0.0], colors="red", linewidths=2.0, linestyles="--")
+    except (ValueError, RuntimeError):  # collinear points: no triangulation
+        return
+    if cs.allsegs and any(len(seg) for seg in cs.allsegs[0]):
+        ax.plot([], [], color="red", lw=2.0, ls="--", label=label)
 
 
 def _title(meta, path, n_rows, complete):
@@ -190,7 +225,7 @@ def plot_table(path, metrics=None, x=None, y=None, out=None):
     ncols = max(len(g) for g in groups)
     fig, grid = plt.subplots(len(groups), ncols, figsize=(5.6 * ncols, 4.6 * len(groups)), squeeze=False)
     for i, group in enumerate(groups):
-        limits = _colour_limits([r[c] for c in group for r in _valued(rows, c)])  # one scale for x and y
+        limits = _colour_limits([r[c] for c in group for r in _valued(rows, c)], group[0])  # one scale for x and y
         for j in range(ncols):
             ax = grid[i][j]
             if j >= len(group):
@@ -253,6 +288,9 @@ def _curve(ax, rows, x, column, units):
             labelled.add(worst)
     if categorical:
         ax.set_xticks(range(len(distinct)), [_tick(v) for v in distinct])
+    if column == RADIUS and xs:
+        ax.set_yscale("log")
+        ax.axhline(1.0, color="red", ls="--", lw=1.5, label="radius = 1 (predicted boundary)")
     ax.set_xlabel(_axis_label(x, units))
     ax.set_ylabel(_label(column), fontsize=8)
     ax.grid(alpha=0.3)
@@ -271,7 +309,9 @@ def _map(fig, ax, rows, x, y, column, limits, units):
     if not on_grid:
         ok = _valued(rows, column)
         sc = ax.scatter([xpos[r[x]] for r in ok], [ypos[r[y]] for r in ok], c=[r[column] for r in ok],
-                        vmin=vmin, vmax=vmax, cmap="viridis", s=30)
+                        cmap="viridis", s=30, **_colours(column, vmin, vmax))
+        if column == RADIUS:
+            _radius_one(ax, [xpos[r[x]] for r in ok], [ypos[r[y]] for r in ok], [r[column] for r in ok])
         for cls, (_, colour, marker, _) in CLASS_STYLES.items():
             bad = [r for r in rows if _class(r) == cls]
             if bad:
@@ -306,8 +346,13 @@ def _grid_map(fig, ax, cells, xd, yd, column, vmin, vmax):
         if good:
             z[i, j] = _median(good)
         worst[i, j] = _worst({_class(r) for r in rs})
-    mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z), vmin=vmin, vmax=vmax, cmap="viridis", shading="flat")
+    mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z), cmap="viridis", shading="flat",
+                         **_colours(column, vmin, vmax))
     fig.colorbar(mesh, ax=ax, extend="both")
+    if column == RADIUS:
+        have = [(j, i, z[i, j]) for i in range(len(yd)) for j in range(len(xd)) if not np.isnan(z[i, j])]
+        if have:
+            _radius_one(ax, *zip(*have))
     small = len(xd) <= 14 and len(yd) <= 14
     seen = set()
     for i in range(len(yd)):
@@ -322,7 +367,7 @@ def _grid_map(fig, ax, cells, xd, yd, column, vmin, vmax):
             if cls is not None and cls != STABLE:
                 seen.add(cls)
             if small and not np.isnan(z[i, j]):
-                level = (z[i, j] - vmin) / ((vmax - vmin) or 1)
+                level = mesh.norm(z[i, j])
                 ax.text(j, i, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=7.5, fontweight="bold",
                         color="w" if level < 0.55 else "k")
     first = True

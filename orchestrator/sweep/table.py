@@ -64,7 +64,7 @@ def flatten_row(row, inputs):
     out = {"point": row["point"]}
     out.update(inputs)
     out["status"], out["message"], out["attempts"] = row["status"], row.get("message", ""), row.get("attempts", 1)
-    out["class"] = row.get("class") or point_class(row["status"], row.get("metrics"))
+    out["class"] = row.get("class") or point_class(row["status"], row.get("metrics"), row.get("floquet_radius"))
     for key, value in (row.get("metrics") or {}).items():
         name = key if key not in BOOKKEEPING and key not in inputs else f"metric.{key}"
         if isinstance(value, (list, tuple)):

@@ -214,9 +214,9 @@ def run_point(task):
             row["t_end_s"] = exc.time
     except Exception as exc:  # anything else is this point's failure, not the sweep's
         row["status"], row["message"] = "failed", f"{type(exc).__name__}: {exc}"
-    row["class"] = point_class(row["status"], row["metrics"])
     if task.get("floquet"):
         row["floquet_radius"] = floquet_radius(params, task["scheme"], task["step"])
+    row["class"] = point_class(row["status"], row["metrics"], row.get("floquet_radius"))
     row["wall_s"] = time.perf_counter() - start
     row["worker"] = _worker_name()
     row["worker_pid"] = os.getpid()
