@@ -18,8 +18,13 @@ def required():
     return os.environ.get("COMANIP_REQUIRE_OPTIONAL") == "1"
 
 
+GUIDE = "docs/prerequisites.md"  # every optional prerequisite: where it comes from, how to provide it
+
+
 def unavailable(reason):
-    """Skip with ``reason`` (which says what to install), or fail when prerequisites are required."""
+    """Skip with ``reason`` (which says what to install) and the page that lists every prerequisite, or fail
+    when prerequisites are required."""
+    reason = f"{reason} [{GUIDE}]"
     if required():
         pytest.fail(f"COMANIP_REQUIRE_OPTIONAL=1 but {reason}")
     pytest.skip(reason)
