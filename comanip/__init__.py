@@ -1,7 +1,7 @@
 """comanip: human-robot co-manipulation of uncertain, time-varying loads as exchangeable simulation components.
 
 The one import name of the distribution.  The repository's top-level folders are its
-sub-packages (pyproject.toml maps them, README "Map"):
+sub-packages (pyproject.toml maps them, docs/code-map.md):
 
 * ``comanip.plant``: arm + load dynamics, mass laws, the human-operator model (standard library only);
 * ``comanip.controller``: the estimate/scale controller; ``comanip.controller.design`` its LMI tools;

@@ -1,7 +1,7 @@
 """The ``comanip`` command as a process (the console script and ``python -m comanip``): Ctrl-C and SIGTERM
 are handled from its first line to its last.
 
-The signal rule (README, "Exit statuses"): Ctrl-C (SIGINT) exits 130, SIGTERM 143, with one line on stderr
+The signal rule (docs/commands.md, "Exit statuses"): Ctrl-C (SIGINT) exits 130, SIGTERM 143, with one line on stderr
 and no traceback, whenever the signal comes:
 
 * while the command's modules load (before ``orchestrator.cli.main`` runs):
@@ -83,7 +83,7 @@ def _unraisable_hook(previous):
 
 
 def exit_status(exc):
-    """The exit status a command ends with for the exception ``exc`` (README, "Exit statuses"), in one place:
+    """The exit status a command ends with for the exception ``exc`` (docs/commands.md, "Exit statuses"), in one place:
 
     * 128 + the signal's number for Ctrl-C or SIGTERM (130, 143: a ``KeyboardInterrupt``, ``Interrupted``);
     * 2 for the user's error: a ``UserError`` (a refused option, file or output target: ``files.WriteRefused``,

@@ -144,7 +144,7 @@ def test_short_run_writes_every_file_and_its_provenance(fmus, tmp_path):
     assert {f["name"] for f in p["files"]} == {"es.csv", "baseline.csv", "fig6_estimation.png",
                                                "fig7_displacement.png", "fig8_human_force.png",
                                                "mass_and_amplification.png"}
-    for f in p["files"]:  # what a later run needs to prove the file is comanip's (README, "comanip run")
+    for f in p["files"]:  # what a later run needs to prove the file is comanip's (docs/commands.md, "comanip run")
         data = (tmp_path / f["name"]).read_bytes()
         assert f["size"] == len(data) and f["sha256"] == hashlib.sha256(data).hexdigest()
     es_params = p["parameters"]["es"]

@@ -1,4 +1,4 @@
-"""The layering: FMU-side code needs nothing but a Python 3 standard library (README, "Map").
+"""The layering: FMU-side code needs nothing but a Python 3 standard library (docs/code-map.md).
 
 It runs inside the FMUs, which carry their own copies of it, in hosts that may
 have no Python packages at all (and an FMU that imports numpy aborts when a

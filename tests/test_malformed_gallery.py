@@ -1,4 +1,4 @@
-"""The malformed-input gallery: hostile and careless input, one table, the README's promise asserted for each.
+"""The malformed-input gallery: hostile and careless input, one table, docs/commands.md's promise asserted for each.
 
 CLI cases (``tests/gallery/archive_cases.py``: archives, ``ssp validate|unpack|repack|pack``, ``run --ssp``;
 ``tests/gallery/cli_cases.py``: ``comanip run``, when present) go through ``comanip``'s entry point, in this

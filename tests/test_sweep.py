@@ -410,7 +410,7 @@ def test_plot_names_what_the_table_has_when_asked_for_what_it_lacks(tmp_path, ca
     assert "not an axis of" in capsys.readouterr().err
 
 
-# ------------------------------------------------------------------------------- the README's numbers
+# ---------------------------------------------------- the worked example's numbers (docs/results.md)
 
 
 @pytest.mark.parametrize("m_final, error, expected", [
@@ -424,7 +424,7 @@ def test_plot_names_what_the_table_has_when_asked_for_what_it_lacks(tmp_path, ca
     (4.0, 1.0, 7.38),
 ])
 def test_the_worked_examples_numbers(m_final, error, expected):
-    """README, "Robustness studies": the paper's load with another final mass and a common model error."""
+    """docs/results.md, "Robustness studies": the paper's load with another final mass and a common model error."""
     from comanip.orchestrator.sweep.worker import run_point
 
     params = {"Plant.m_final": m_final, **{k: v * error for k, v in

@@ -128,7 +128,7 @@ def error_growth(times, error, span=GROWTH_SPAN_S):
 
 
 def mode_metrics(result, T, T0, F_max, min_force=1.0, every_step=True):
-    """The metrics.json object of one run (see README).
+    """The metrics.json object of one run (docs/commands.md, "comanip run"; the README's claims table).
 
     T, T0 [s]: the controller's cycle; F_max [N]: the human's saturation; min_force [N]: cycles and
     windows with a smaller |F_H| are not counted.  ``every_step``: the rows are at every macro step

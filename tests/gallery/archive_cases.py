@@ -1,7 +1,7 @@
 """The archive, SSP, validate, unpack and repack cases of the malformed-input gallery.
 
 Data only: ``tests/test_malformed_gallery.py`` runs every case of ``CASES`` through the
-``comanip`` command line and asserts the README's promise for each (exit status, one line
+``comanip`` command line and asserts the promise of docs/commands.md ("Exit statuses") for each (exit status, one line
 naming the file or parameter, no traceback, nothing written outside the output, no
 temporary file left, no complete-looking result).
 
