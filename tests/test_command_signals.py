@@ -1,5 +1,5 @@
-"""The signal rule of the ``comanip`` process (comanip/command.py, docs/commands.md "Exit statuses") at the moments a run's
-own handling does not cover: while the command's modules load and while its command line is parsed.
+"""The signal rule of the ``comanip`` process (comanip/command.py, docs/commands.md "Exit statuses") at the moments
+a run's own handling does not cover: while the command's modules load and while its command line is parsed.
 
 Each case is a ``comanip`` process that sends itself the signal at that moment (an import hook, a parser
 hook), so the moment is exact; benchmarks/signal_stress.py sends signals at random moments instead.
