@@ -5,6 +5,7 @@ stability boundary).  The spec format, the table's columns and the execution
 (LocalCluster, ``--scheduler``, recycling, resume): docs/sweep.md.
 """
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -13,11 +14,18 @@ from .errors import UserError
 __all__ = ["add_parser", "run"]
 
 
+PLOT_USAGE = "comanip sweep plot TABLE [--metric NAME]... [--x AXIS] [--y AXIS] [--figure FILE]"
+PLOT_DESCRIPTION = ("Draw a sweep's table (.parquet, or the journal .partial.jsonl of an unfinished sweep): heat "
+                    "maps over two axes, curves with bands over one, the classes and the stability boundary "
+                    "(docs/sweep.md, \"Figures\").")
+
+
 def add_parser(sub, name, help_text):
-    p = sub.add_parser(name, help=help_text, description=__doc__,
+    p = sub.add_parser(name, help=help_text, description=__doc__, add_help=False,
                        usage="comanip sweep SPEC [options]\n       comanip sweep plot TABLE [plot options]")
+    p.add_argument("-h", "--help", action=_Help, help="show this help message and exit (after plot: the plot's)")
     p.add_argument("spec", metavar="SPEC", type=Path, help="the sweep spec (TOML; docs/sweep.md), or 'plot'")
-    p.add_argument("table_arg", metavar="TABLE", nargs="?", type=Path, help=None)
+    p.add_argument("table_arg", metavar="TABLE", nargs="?", type=Path, help="after plot: the table to draw")
     g = p.add_argument_group("running a sweep")
     g.add_argument("--out", type=Path, default=None, metavar="TABLE",
                    help="the table (Parquet; default: results/<spec name>.parquet)")
@@ -39,7 +47,12 @@ def add_parser(sub, name, help_text):
     g.add_argument("--ssv", action="append", default=[], type=Path, metavar="FILE",
                    help="apply this parameter set after the spec's (repeatable)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar (it shows on a terminal only)")
-    g = p.add_argument_group("comanip sweep plot TABLE")
+    _add_plot_options(p.add_argument_group("comanip sweep plot TABLE"))
+    p.set_defaults(func=run)
+
+
+def _add_plot_options(g):
+    """The options of ``comanip sweep plot TABLE`` (in the sweep's parser, and in the plot's own help)."""
     g.add_argument("--metric", action="append", default=[], metavar="NAME",
                    help="metric to draw (repeatable; default: amplification, peak_F_H); a per-axis metric "
                         "draws its x and y panels")
@@ -47,7 +60,22 @@ def add_parser(sub, name, help_text):
     g.add_argument("--y", default=None, metavar="AXIS", help="the axis up (default: the second, if any)")
     g.add_argument("--figure", type=Path, default=None, metavar="FILE",
                    help="the figure (PNG; default: beside the table, <table name>.png)")
-    p.set_defaults(func=run)
+
+
+class _Help(argparse.Action):
+    """-h/--help: the sweep's help, or after ``plot`` (``comanip sweep plot --help``) the plot's alone."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        kwargs.pop("nargs", None)
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if str(getattr(namespace, "spec", None)) == "plot":
+            parser = type(parser)(prog="comanip sweep plot", usage=PLOT_USAGE, description=PLOT_DESCRIPTION)
+            parser.add_argument("table", metavar="TABLE", help="the sweep's table (.parquet or .partial.jsonl)")
+            _add_plot_options(parser)
+        parser.print_help()
+        parser.exit()
 
 
 def run(args):
