@@ -123,7 +123,7 @@ def test_the_wheel_runs_outside_the_source_tree_in_a_fresh_virtual_environment(d
     packed = run("ssp", "pack", "--out", "paper.ssp")
     assert packed.returncode == 0 and (work / "paper.ssp").is_file(), packed.stderr
     assert run("ssp", "validate", "paper.ssp").returncode == 0
-    # the worked example of the README (docs/sweep-model-error.toml: 49 points), 20 ms of each
+    # the worked example of docs/results.md (docs/sweep-model-error.toml: 49 points), 20 ms of each
     spec = work / "model-error.toml"
     spec.write_text("stop_time = 0.02\n" + (ROOT / "docs" / "sweep-model-error.toml").read_text())
     swept = run("sweep", spec, "--workers", "2", "--no-progress", timeout=900)
