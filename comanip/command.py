@@ -6,7 +6,7 @@ and no traceback, whenever the signal comes:
 
 * while the command's modules load (before ``orchestrator.cli.main`` runs):
   ``comanip: interrupted by SIGTERM (nothing written)``;
-* while the command runs: the command's own handling (``orchestrator.cli.main``, ``orchestrator.cli.stops``);
+* while the command runs: the command's own handling (``orchestrator.cli.main``, ``orchestrator.session.stops``);
 * after the command has finished: nothing changes, the exit status is the command's (both signals are
   ignored from then on).
 
@@ -15,7 +15,7 @@ initialises turns the KeyboardInterrupt into an ImportError: numpy's "PyCapsule_
 module 'datetime'" with a traceback), and in a finalizer or a weakref callback (the garbage collector's, at
 any allocation), where Python can only print it ("Exception ignored in ...").  There a stop is only
 noted: while the modules load, it ends the command as above once they have loaded; later the command's
-own handling has it (``orchestrator.cli.stops``).
+own handling has it (``orchestrator.session.stops``).
 
 Only the interpreter's own start-up, before this module runs, is outside it: there SIGTERM ends the process
 by its default action (nothing written yet) and SIGINT gives Python's own KeyboardInterrupt message.  This

@@ -202,7 +202,7 @@ class DcpLink:
         """Register, configure (mode, delay_steps, t_start), prepare, configure; NRT: run.  Returns a summary dict.
 
         A Ctrl-C may end it anywhere (KeyboardInterrupt; the bridge closes the link): every moment of it is a
-        wait for the slave or on the way to one (orchestrator/cli/stops.py, the mark below).
+        wait for the slave or on the way to one (orchestrator/session/stops.py, the mark below).
         """
         _comanip_interruptible_wait = True  # noqa: F841
         m = self.master

@@ -387,7 +387,7 @@ class Link:
 
         ``what`` names the request in messages: a name, or ("STEP", k, t) (formatted only if needed).
         """
-        _comanip_interruptible_wait = True  # noqa: F841 - a Ctrl-C may end this wait (orchestrator/cli/stops.py)
+        _comanip_interruptible_wait = True  # noqa: F841 - a Ctrl-C may end this wait (orchestrator/session/stops.py)
         clock = self._clock
         counters = self.counters
         recv_into = self.sock.recv_into

@@ -1,11 +1,11 @@
-"""The output folder of `comanip run` (orchestrator/cli/outputs.py) and atomic writes, in process."""
+"""The output folder of `comanip run` (orchestrator/session/outputs.py) and atomic writes, in process."""
 
 import errno
 import json
 import os
 
 import pytest
-from comanip.orchestrator.cli.outputs import OutputFolder, WriteFailed, file_record, partial_name
+from comanip.orchestrator.session.outputs import OutputFolder, WriteFailed, file_record, partial_name
 from comanip.orchestrator.errors import UserError
 from comanip.orchestrator.files import write_atomic
 
@@ -130,7 +130,7 @@ def test_a_metrics_json_that_is_not_a_regular_file_is_not_read(tmp_path, make, k
 
 
 def test_a_large_metrics_json_is_not_comanips(tmp_path, monkeypatch):
-    monkeypatch.setattr("comanip.orchestrator.cli.outputs.MAX_RECORD_BYTES", 100)
+    monkeypatch.setattr("comanip.orchestrator.session.outputs.MAX_RECORD_BYTES", 100)
     (tmp_path / "metrics.json").write_text(json.dumps({"x": "y" * 200}))
     with pytest.raises(UserError, match="is larger than"):
         OutputFolder(tmp_path).claim([])
@@ -328,7 +328,7 @@ def test_comanip_error_is_the_base_of_every_error_comanip_raises_on_purpose():
     from comanip.hil_link.dcp.master import DcpError, DcpTimeout
     from comanip.hil_link.dcp.pdu import Malformed, PduTooLarge
     from comanip.orchestrator import errors, files
-    from comanip.orchestrator.cli.outputs import WriteFailed
+    from comanip.orchestrator.session.outputs import WriteFailed
     from comanip.orchestrator.fmu_build import BuildError
     from comanip.orchestrator.hil.dcp_target import DcpxWriteError
     from comanip.orchestrator.sweep.plot import PlotError

@@ -1,4 +1,4 @@
-"""StopRequests (orchestrator/cli/stops.py): a signal that lands in a finalizer or a weakref callback."""
+"""StopRequests (orchestrator/session/stops.py): a signal that lands in a finalizer or a weakref callback."""
 
 import gc
 import importlib
@@ -8,7 +8,7 @@ import sys
 import weakref
 
 import pytest
-from comanip.orchestrator.cli.stops import StopRequests
+from comanip.orchestrator.session.stops import StopRequests
 from comanip.orchestrator.errors import Interrupted
 
 

@@ -402,7 +402,7 @@ def test_no_slave_fails_at_initialisation_naming_it(fmus):
 
 @pytest.mark.parametrize("protocol, runs", [(1, 2), (2, 3)])
 def test_ctrl_c_while_the_bridge_waits_at_start_is_one_clean_line(fmus, protocol, runs):
-    """comanip run stops at once (the bridge's wait is interruptible: orchestrator/cli/stops.py), one line, 130 —
+    """comanip run stops at once (the bridge's wait is interruptible: orchestrator/session/stops.py), one line, 130 —
     every time: a Ctrl-C between the DCP master's send and its wait used to wait for timeout_s (issue 24, item
     16).  benchmarks/ctrl_c_at_start.py (which this runs a few times) says what a clean run is."""
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "ctrl_c_at_start.py"

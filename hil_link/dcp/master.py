@@ -446,7 +446,7 @@ class Master:
 
     def _request(self, pdu, timeout_s=None, deadline=None):
         """Send a request and return its response PDU (RSP_ack/state_ack/error_ack/log_ack)."""
-        # a Ctrl-C may end this call anywhere, also between the send and the wait (orchestrator/cli/stops.py):
+        # a Ctrl-C may end this call anywhere, also between the send and the wait (orchestrator/session/stops.py):
         # one that came there was only noted, and the wait then ran into its timeout
         _comanip_interruptible_wait = True  # noqa: F841
         seq = self._next_seq()
@@ -502,7 +502,7 @@ class Master:
         return f"{self.description.name!r} at {self.slave[0]}:{self.slave[1]}"
 
     def _wait(self, condition, deadline, what):
-        _comanip_interruptible_wait = True  # noqa: F841 - a Ctrl-C may end this wait (orchestrator/cli/stops.py)
+        _comanip_interruptible_wait = True  # noqa: F841 - a Ctrl-C may end this wait (orchestrator/session/stops.py)
         clock = self._clock
         spin_until = clock() + self.spin_s
         while True:

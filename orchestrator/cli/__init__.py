@@ -37,7 +37,7 @@ class _Version(argparse.Action):
         super().__init__(option_strings, dest, nargs=0, help="print comanip's version (and git commit) and exit")
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from .provenance import version_text
+        from ..session.provenance import version_text
 
         print(version_text())
         parser.exit(0)

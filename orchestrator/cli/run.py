@@ -35,8 +35,8 @@ from ..scenario import RunRequest, make_plan, open_system
 from ..scenario.plan import check_request
 from ..scenario.run import cycle_settings, master_options
 from .errors import HelpFormatter, Interrupted, UserError, busy
-from .outputs import FIGURES, RECORD, OutputFolder, partial_name
-from .stops import StopRequests
+from ..session.outputs import FIGURES, RECORD, OutputFolder, partial_name
+from ..session.stops import StopRequests
 
 __all__ = ["add_parser", "Progress", "request_of"]
 
@@ -279,7 +279,7 @@ class Session:
     """One ``comanip run``: its modes in turn, then the figures; metrics.json after every change of state."""
 
     def __init__(self, args, plan, out, stops, show, ssd_shown):
-        from . import provenance as pv
+        from ..session import provenance as pv
 
         self.args, self.plan, self.out, self.stops, self.show = args, plan, out, stops, show
         self.results, self.metrics, self.applied = {}, {}, {}
@@ -320,7 +320,7 @@ class Session:
     # ------------------------------------------------------------------ state
     def write_metrics(self, status):
         from ..cosim.metrics import json_text
-        from . import provenance as pv
+        from ..session import provenance as pv
 
         self.provenance["status"] = status
         if status != "running":
@@ -471,7 +471,7 @@ class Session:
     def figures(self):
         if self.args.no_plots or not self.results:
             return
-        from .plots import plot_all
+        from ..session.plots import plot_all
 
         busy("drawing the figures ...")
         T, T0, Phi, F_max = self.cycle_settings(next(iter(self.results)))

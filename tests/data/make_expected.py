@@ -41,7 +41,7 @@ TOLERANCES = {
 
 def main():
     sys.path.insert(0, str(ROOT))
-    from comanip.orchestrator.cli.provenance import comanip_version, git_commit
+    from comanip.orchestrator.session.provenance import comanip_version, git_commit
     from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
 
     index = {"generator": "python tests/data/make_expected.py", "comanip_commit": git_commit(),

@@ -22,7 +22,7 @@ import sys
 
 from comanip.command import in_import
 
-from .errors import Interrupted
+from ..errors import Interrupted
 
 __all__ = ["StopRequests"]
 

@@ -40,7 +40,7 @@ import stat
 from pathlib import Path
 
 from .. import files
-from .errors import UserError
+from ..errors import UserError
 
 __all__ = ["OutputFolder", "WriteFailed", "FIGURES", "RECORD", "MAX_RECORD_BYTES", "partial_name", "file_record",
            "provable_files"]
