@@ -5,9 +5,9 @@ import json
 import os
 
 import pytest
-from comanip.orchestrator.session.outputs import OutputFolder, WriteFailed, file_record, partial_name
 from comanip.orchestrator.errors import UserError
 from comanip.orchestrator.files import write_atomic
+from comanip.orchestrator.session.outputs import OutputFolder, WriteFailed, file_record, partial_name
 
 
 def test_partial_name():
@@ -328,9 +328,9 @@ def test_comanip_error_is_the_base_of_every_error_comanip_raises_on_purpose():
     from comanip.hil_link.dcp.master import DcpError, DcpTimeout
     from comanip.hil_link.dcp.pdu import Malformed, PduTooLarge
     from comanip.orchestrator import errors, files
-    from comanip.orchestrator.session.outputs import WriteFailed
     from comanip.orchestrator.fmu_build import BuildError
     from comanip.orchestrator.hil.dcp_target import DcpxWriteError
+    from comanip.orchestrator.session.outputs import WriteFailed
     from comanip.orchestrator.sweep.plot import PlotError
     from comanip.orchestrator.sweep.runner import SweepError
     from comanip.orchestrator.sweep.spec import SpecError

@@ -8,8 +8,8 @@ import sys
 import weakref
 
 import pytest
-from comanip.orchestrator.session.stops import StopRequests
 from comanip.orchestrator.errors import Interrupted
+from comanip.orchestrator.session.stops import StopRequests
 
 
 class _Thing:

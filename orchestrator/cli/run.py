@@ -34,9 +34,9 @@ from ..errors import PARAMETER, SimulationError
 from ..scenario import RunRequest, make_plan, open_system
 from ..scenario.plan import check_request
 from ..scenario.run import cycle_settings, master_options
-from .errors import HelpFormatter, Interrupted, UserError, busy
 from ..session.outputs import FIGURES, RECORD, OutputFolder, partial_name
 from ..session.stops import StopRequests
+from .errors import HelpFormatter, Interrupted, UserError, busy
 
 __all__ = ["add_parser", "Progress", "request_of"]
 

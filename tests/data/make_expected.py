@@ -41,8 +41,8 @@ TOLERANCES = {
 
 def main():
     sys.path.insert(0, str(ROOT))
-    from comanip.orchestrator.session.provenance import comanip_version, git_commit
     from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
+    from comanip.orchestrator.session.provenance import comanip_version, git_commit
 
     index = {"generator": "python tests/data/make_expected.py", "comanip_commit": git_commit(),
              "comanip_version": comanip_version(), "stop_time_s": STOP_TIME,
