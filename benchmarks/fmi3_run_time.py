@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from comanip.orchestrator.fmu_build import DEFAULT_FMU_DIR, build_fmus
-from comanip.orchestrator.scenario.run import simulate
+from comanip.orchestrator.session import simulate
 
 from comanip import ssp
 

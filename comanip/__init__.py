@@ -10,7 +10,7 @@ sub-packages (pyproject.toml maps them, README "Map"):
 * ``comanip.ssp``: the system description and its parameter sets: package data;
 * ``comanip.orchestrator``: the co-simulation master, SSP, the FMU build, sweeps, the command line.
 
-The main job as a function (``comanip.orchestrator.scenario``)::
+The main job as a function (``comanip.orchestrator.session``, the run's library session)::
 
     import comanip
     outcome = comanip.simulate(mode="es", stop_time=2.0, parameters={"Controller.Phi": 2.0})
@@ -24,7 +24,7 @@ use): the FMUs carry ``comanip.plant`` and ``comanip.controller`` and must not p
 
 __all__ = ["__version__", "simulate", "Outcome", "Error", "UserError", "SimulationError"]
 
-_LAZY = {"simulate": "comanip.orchestrator.scenario", "Outcome": "comanip.orchestrator.scenario",
+_LAZY = {"simulate": "comanip.orchestrator.session", "Outcome": "comanip.orchestrator.session",
          "Error": "comanip.plant.errors",
          "UserError": "comanip.orchestrator.errors", "SimulationError": "comanip.orchestrator.errors"}
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from comanip.orchestrator.fmu_build import FMI3_MODELS, build_fmus, fmi_dir
-from comanip.orchestrator.scenario.run import simulate
+from comanip.orchestrator.session import simulate
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu

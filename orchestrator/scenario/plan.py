@@ -38,7 +38,8 @@ MODES = {"es": 1, "baseline": 0}  # mode name -> Controller.mode
 # RunRequest's fields as the command line names them (its flags), and as the Python API does (its keywords)
 CLI_NAMES = {"mode": "--mode", "stop_time": "--stop-time", "step": "--step", "scheme": "--scheme",
              "output_every": "--output-every", "output_interval": "--output-interval", "output_file": "--output-file",
-             "ssv": "--ssv"}
+             "ssv": "--ssv", "ssp": "--ssp", "native": "--native", "out": "--out", "real_time": "--real-time",
+             "late_budget": "--late-budget", "cpu": "--cpu", "rt_priority": "--rt-priority"}
 PYTHON_NAMES = {key: key for key in CLI_NAMES}
 SCHEMES = ("gauss-seidel", "jacobi")
 MAX_STEPS = 10**9  # macro steps in one run (10^5 steps take ~2 s here)

@@ -141,19 +141,15 @@ def _simulate(task, params):
         wall = time.perf_counter() - t0
         r.info.update(wall_time_s=wall, real_time_factor=task["stop_time"] / wall if wall > 0 else float("inf"))
         return r
-    from ..cosim.master import CoSimulation, MasterOptions
+    from ..cosim.master import MasterOptions
+    from ..session.session import run_mode
 
     system = _SYSTEMS.get(task["digest"])
     if system is None:
         raise RuntimeError(f"this worker has no system {task['digest']} (its plugin was not set up)")
-    sim = None
-    try:
-        sim = CoSimulation(system, MasterOptions(step_size=task["step"], stop_time=task["stop_time"],
-                                                 scheme=task["scheme"], parameters=params))
-        return sim.run()
-    finally:
-        if sim is not None:
-            sim.close()
+    # the session's mode runner, as comanip run's and comanip.simulate's (no output folder: the row is the result)
+    return run_mode(system, MasterOptions(step_size=task["step"], stop_time=task["stop_time"], scheme=task["scheme"],
+                                          parameters=params))
 
 
 def floquet_radius(params, scheme):
