@@ -5,7 +5,7 @@ import json
 import pytest
 from comanip.orchestrator.cli import main
 from comanip.orchestrator.cosim.metrics import json_text
-from comanip.orchestrator.errors import UserError
+from comanip.orchestrator.errors import SimulationError, UserError
 from comanip.orchestrator.scenario import RunRequest
 from comanip.orchestrator.scenario.plan import PYTHON_NAMES
 from comanip.orchestrator.session import session as session_module
@@ -13,6 +13,7 @@ from comanip.orchestrator.session import session as session_module
 import comanip
 
 STOP = 0.2  # [s]: two controller cycles of the paper scenario at h = 0.1 ms
+SINGULAR = {"Plant.q2_0": 0.5235987755982988}  # an elbow angle where the arm's Jacobian is singular: es fails
 TIMING = ("wall_time_s", "real_time_factor")  # this run's wall time: the one pair of numbers two runs differ in
 
 
@@ -30,7 +31,7 @@ def modes_run(monkeypatch):
     return seen
 
 
-def test_simulate_and_run_give_the_same_metrics_through_the_one_session(tmp_path, modes_run, capsys):
+def test_simulate_and_run_give_the_same_metrics_through_the_one_session(fmus, tmp_path, modes_run, capsys):
     out = tmp_path / "res"
     assert main(["run", "--mode", "es", "--stop-time", str(STOP), "--set", "Controller.Phi=2", "--no-plots",
                  "--out", str(out)]) == 0
@@ -49,7 +50,7 @@ def test_simulate_and_run_give_the_same_metrics_through_the_one_session(tmp_path
     assert outcome.status == "complete" and outcome.error is None
 
 
-def test_a_session_without_a_folder_writes_nothing(tmp_path, monkeypatch, modes_run):
+def test_a_session_without_a_folder_writes_nothing(fmus, tmp_path, monkeypatch, modes_run):
     monkeypatch.chdir(tmp_path)
     request = RunRequest(mode="both", stop_time=0.01, names=dict(PYTHON_NAMES))
     outcome = session_module.Session(request).run()
@@ -69,3 +70,18 @@ def test_the_session_names_the_real_time_settings_as_its_caller_does(tmp_path, r
         session_module.Session(request, out=tmp_path / "res", runtime=runtime).run()
     assert str(caught.value).startswith(message)
     assert modes_run == [] and not (tmp_path / "res").exists()
+
+
+def test_a_mode_that_fails_without_a_folder_is_its_error_with_the_partial_result(fmus, tmp_path, monkeypatch,
+                                                                                   modes_run):
+    monkeypatch.chdir(tmp_path)
+    request = RunRequest(mode="both", stop_time=0.05, parameters=SINGULAR, names=dict(PYTHON_NAMES))
+    outcome = session_module.Session(request).run()
+    assert outcome.status == "failed" and outcome.results == {} and modes_run == [("Report", "es")]  # es stops it
+    assert isinstance(outcome.error, SimulationError) and "singular" in str(outcome.error)
+    partial = outcome.error.result
+    assert partial is not None and len(partial) >= 1 and partial.time[-1] < 0.05
+    with pytest.raises(SimulationError, match="singular") as caught:
+        comanip.simulate(mode="es", stop_time=0.05, parameters=SINGULAR)
+    assert caught.value.result is not None
+    assert list(tmp_path.iterdir()) == []
