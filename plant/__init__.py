@@ -7,7 +7,7 @@ from . import interface, parameters
 from .arm import PAPER_ARM, ArmParams, forward_dynamics, forward_kinematics, jacobian
 from .human import HumanOperator, HumanParams, minimum_jerk
 from .integrator import PAPER_Q0, ArmPlant, PlantDiverged
-from .mass_laws import PAPER_MASS, ConstantMass, ExponentialMass, PiecewiseLinearMass
+from .mass_laws import PAPER_MASS, ConstantMass, ExponentialMass, PiecewiseLinearMass, SquareWaveMass
 from .validation import ParameterError, SingularJacobianError
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "PiecewiseLinearMass",
     "PlantDiverged",
     "SingularJacobianError",
+    "SquareWaveMass",
     "forward_dynamics",
     "forward_kinematics",
     "jacobian",

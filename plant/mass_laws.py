@@ -5,7 +5,7 @@ import math
 
 from .validation import ParameterError, require_finite, require_nonnegative, require_positive
 
-__all__ = ["ExponentialMass", "ConstantMass", "PiecewiseLinearMass", "PAPER_MASS"]
+__all__ = ["ExponentialMass", "ConstantMass", "SquareWaveMass", "PiecewiseLinearMass", "PAPER_MASS"]
 
 
 class ExponentialMass:
@@ -49,8 +49,41 @@ class ConstantMass:
         return self.m, self.m
 
 
+class SquareWaveMass:
+    """m(t) = m_a before ``start`` and over the first half of each ``period`` after it, m_b over the second half.
+
+    m_a, m_b [kg] > 0, period [s] > 0, start [s] finite.  The half a time t [s] falls in is the fractional part
+    of (t - start) / period, as floating point computes it (so does the C twin, plant/c/arm_plant.c): < 0.5 is m_a.
+    """
+
+    def __init__(self, m_a, m_b, period, start=0.0):
+        self.m_a = require_positive("m_a", m_a)
+        self.m_b = require_positive("m_b", m_b)
+        self.period = require_positive("m_period", period)
+        self.start = require_finite("m_start", start)
+
+    def __call__(self, t):
+        if t < self.start:
+            return self.m_a
+        return self.m_a if (t - self.start) / self.period % 1.0 < 0.5 else self.m_b
+
+    def function(self):
+        """The same law as a plain function of t [s]."""
+        m_a, m_b, start, period = self.m_a, self.m_b, self.start, self.period
+
+        def mass(t):
+            if t < start:
+                return m_a
+            return m_a if (t - start) / period % 1.0 < 0.5 else m_b
+
+        return mass
+
+    def bounds(self):
+        return min(self.m_a, self.m_b), max(self.m_a, self.m_b)
+
+
 class PiecewiseLinearMass:
-    """Linear interpolation in a table of (t [s], m [kg]); constant beyond its ends."""
+    """Linear interpolation in a table of (t [s], m [kg]); constant beyond its ends (a NaN time: the last mass)."""
 
     def __init__(self, times, masses):
         times = [require_nonnegative("mass_table.t", t) for t in times]
@@ -65,9 +98,9 @@ class PiecewiseLinearMass:
         ts, ms = self.times, self.masses
         if t <= ts[0]:
             return ms[0]
-        if t >= ts[-1]:
+        if not t < ts[-1]:
             return ms[-1]
-        i = bisect.bisect_right(ts, t)
+        i = bisect.bisect_right(ts, t)  # the first breakpoint after t (C: the same search, one by one)
         t0, t1 = ts[i - 1], ts[i]
         return ms[i - 1] + (ms[i] - ms[i - 1]) * (t - t0) / (t1 - t0)
 

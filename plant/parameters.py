@@ -11,12 +11,16 @@ import math
 from .arm import ArmParams
 from .human import HumanOperator, HumanParams
 from .integrator import MAX_SUBSTEPS, ArmPlant
-from .mass_laws import ExponentialMass
+from .mass_laws import ExponentialMass, PiecewiseLinearMass, SquareWaveMass
 from .time_grid import MACRO_STEP
-from .validation import ParameterError
+from .validation import ParameterError, require_integer, require_nonnegative, require_positive
 
-__all__ = ["ARM_PARAMETERS", "PLANT_PARAMETERS", "HUMAN_PARAMETERS", "ARM_RANGES", "PLANT_RANGES", "HUMAN_RANGES",
+__all__ = ["ARM_PARAMETERS", "PLANT_PARAMETERS", "MASS_LAWS", "MAX_MASS_POINTS", "mass_law_of",
+           "HUMAN_PARAMETERS", "ARM_RANGES", "PLANT_RANGES", "HUMAN_RANGES",
            "MAX_SUBSTEPS", "make_arm", "make_plant", "make_human", "merged"]
+
+MASS_LAWS = ("exponential", "square", "table")  # Plant.m_law = the index of the law
+MAX_MASS_POINTS = 8  # breakpoints of the table law (m_t0..m_t7, m_m0..m_m7)
 
 ARM_PARAMETERS = {
     "l1": (0.6, "m", "length of link 1"),
@@ -34,6 +38,16 @@ PLANT_PARAMETERS = dict(
     m_final=(10.0, "kg", "load mass law m(t) = m_final + m_delta*exp(-t/m_tau): final mass"),
     m_delta=(40.0, "kg", "load mass law: initial excess mass (0 gives a constant mass)"),
     m_tau=(2.0, "s", "load mass law: time constant"),
+    m_law=(0, "1", "load mass law: 0 exponential (m_final, m_delta, m_tau), 1 square wave (m_a, m_b, m_period, "
+           "m_start), 2 piecewise-linear table (m_points breakpoints m_t0:m_m0, ...)"),
+    m_a=(50.0, "kg", "square wave: the mass before m_start and over the first half of each period"),
+    m_b=(10.0, "kg", "square wave: the mass over the second half of each period"),
+    m_period=(1.0, "s", "square wave: its period"),
+    m_start=(0.0, "s", "square wave: when its first period begins"),
+    m_points=(2, "1", "table: the number of breakpoints used, m_t0:m_m0 .. (constant beyond its ends)"),
+    **{f"m_t{k}": (float(k), "s", f"table: time of breakpoint {k} (strictly increasing over those used)")
+       for k in range(MAX_MASS_POINTS)},
+    **{f"m_m{k}": (50.0 if k == 0 else 10.0, "kg", f"table: mass at breakpoint {k}") for k in range(MAX_MASS_POINTS)},
     substeps=(1, "1", "fourth-order Runge-Kutta steps per macro step (zero-order-hold inputs)"),
 )
 
@@ -52,7 +66,10 @@ HUMAN_PARAMETERS = {
 # None: unbounded).  The validation rules (validation.py) are the authority; a strict "> 0" is
 # declared min 0.  tests/test_parameter_ranges.py checks that both agree.
 ARM_RANGES = {name: (0.0, None) for name in ARM_PARAMETERS}
-PLANT_RANGES = dict(ARM_RANGES, m_final=(0.0, None), m_tau=(0.0, None), substeps=(1, MAX_SUBSTEPS))
+PLANT_RANGES = dict(ARM_RANGES, m_final=(0.0, None), m_tau=(0.0, None), m_law=(0, len(MASS_LAWS) - 1),
+                    m_a=(0.0, None), m_b=(0.0, None), m_period=(0.0, None), m_points=(1, MAX_MASS_POINTS),
+                    **{f"m_t{k}": (0.0, None) for k in range(MAX_MASS_POINTS)},
+                    **{f"m_m{k}": (0.0, None) for k in range(MAX_MASS_POINTS)}, substeps=(1, MAX_SUBSTEPS))
 HUMAN_RANGES = {"K": (0.0, None), "T_z": (0.0, None), "T_p": (0.0, None), "F_max": (0.0, None), "t_move": (0.0, None)}
 
 
@@ -70,12 +87,38 @@ def make_arm(v):
     return ArmParams(v["l1"], v["l2"], v["m1"], v["m2"], v["J1"], v["J2"])
 
 
+def mass_law_of(v):
+    """The load's mass law m(t) that Plant parameter values ``v`` (every name) select by ``m_law``.
+
+    Every law's parameters are checked, whichever is selected (each has a valid default): the exponential's, then
+    m_law, the square wave's, the table's (every breakpoint's t >= 0 and m > 0, the times of the m_points used
+    strictly increasing).  plant/c/arm_plant.c checks the same in the same order.
+    """
+    exponential = ExponentialMass(v["m_final"], v["m_delta"], v["m_tau"])
+    law = require_integer("m_law", v["m_law"], 0, len(MASS_LAWS) - 1)
+    square = SquareWaveMass(v["m_a"], v["m_b"], v["m_period"], v["m_start"])
+    n = require_integer("m_points", v["m_points"], 1, MAX_MASS_POINTS)
+    times, masses = [], []
+    for k in range(MAX_MASS_POINTS):
+        t = require_nonnegative(f"m_t{k}", v[f"m_t{k}"])
+        m = require_positive(f"m_m{k}", v[f"m_m{k}"])
+        if 0 < k < n and not t > times[-1]:
+            raise ParameterError(f"m_t{k}", v[f"m_t{k}"], f"> m_t{k - 1} = {times[-1]!r} (strictly increasing times)")
+        times.append(t)
+        masses.append(m)
+    if law == 0:
+        return exponential
+    if law == 1:
+        return square
+    return PiecewiseLinearMass(times[:n], masses[:n])
+
+
 def make_plant(values=None):
     """ArmPlant from Plant parameter values (defaults: paper scenario)."""
     v = merged(PLANT_PARAMETERS, values or {}, "Plant")
     return ArmPlant(
         arm=make_arm(v),
-        mass_law=ExponentialMass(v["m_final"], v["m_delta"], v["m_tau"]),
+        mass_law=mass_law_of(v),
         q0=(v["q1_0"], v["q2_0"]),
         substeps=v["substeps"],
     )

@@ -21,7 +21,7 @@ from pathlib import Path
 import comanip.controller
 import comanip.plant
 from comanip.controller.parameters import CONTROLLER_PARAMETERS, MAX_P
-from comanip.plant.parameters import HUMAN_PARAMETERS, PLANT_PARAMETERS, merged
+from comanip.plant.parameters import HUMAN_PARAMETERS, MAX_MASS_POINTS, PLANT_PARAMETERS, merged
 
 from tests.optional import c_compiler
 
@@ -64,15 +64,20 @@ class Message(ctypes.Structure):
     _fields_ = [("text", ctypes.c_char * 1024)]
 
 
+MASS_POINTS = MAX_MASS_POINTS  # CM_MAX_MASS_POINTS
+MASS_LAW_FIELDS = ([("m_law", I)] + [(name, D) for name in ("m_a", "m_b", "m_period", "m_start")] + [("m_points", I)]
+                   + [("m_t", D * MASS_POINTS), ("m_m", D * MASS_POINTS)])
+
+
 class PlantParams(ctypes.Structure):
-    _fields_ = [(name, D) for name in ("l1", "l2", "m1", "m2", "J1", "J2", "q1_0", "q2_0", "m_final", "m_delta",
-                                       "m_tau")] + [("substeps", I)]
+    _fields_ = ([(name, D) for name in ("l1", "l2", "m1", "m2", "J1", "J2", "q1_0", "q2_0", "m_final", "m_delta",
+                                        "m_tau")] + MASS_LAW_FIELDS + [("substeps", I)])
 
 
 class ArmPlantState(ctypes.Structure):
     _fields_ = ([(name, D) for name in ("l1", "l2", "m11", "m22", "k", "l11", "l22", "l12", "m_final", "m_delta",
                                         "m_tau")]
-                + [("substeps", I)]
+                + MASS_LAW_FIELDS + [("substeps", I)]
                 + [(name, D) for name in ("q1_0", "q2_0", "dq1_0", "dq2_0", "th1", "th2", "dth1", "dth2", "s1", "c1",
                                           "s2", "c2", "x", "y", "vx", "vy")]
                 + [("known", I)]
@@ -211,7 +216,9 @@ class NativePlant:
         v = merged(PLANT_PARAMETERS, values or {}, "Plant")
         self.lib = lib
         self.c = ArmPlantState()
-        params = PlantParams(**{name: v[name] for name, _ in PlantParams._fields_})
+        params = PlantParams(**{name: v[name] for name, _ in PlantParams._fields_ if name not in ("m_t", "m_m")})
+        for k in range(MASS_POINTS):
+            params.m_t[k], params.m_m[k] = v[f"m_t{k}"], v[f"m_m{k}"]
         why = Message()
         _check(lib.cm_arm_plant_init(ctypes.byref(self.c), ctypes.byref(params), ctypes.byref(why)), why)
 

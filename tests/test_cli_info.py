@@ -5,6 +5,8 @@ import re
 import subprocess
 import sys
 
+from comanip.plant.parameters import PLANT_PARAMETERS
+
 COMANIP = [sys.executable, "-m", "comanip"]
 
 
@@ -49,7 +51,7 @@ def test_every_component_as_text(fmus):
 
 def test_an_fmu_file_and_an_archive(fmus, tmp_path):
     (plant,) = _json("info", str(fmus["ComanipPlant"]))
-    assert plant["component"] is None and len(plant["parameters"]) == 12
+    assert plant["component"] is None and [p["name"] for p in plant["parameters"]] == list(PLANT_PARAMETERS)
     assert all("system_value" not in p for p in plant["parameters"])
     archive = tmp_path / "c.ssp"
     assert comanip("ssp", "pack", "--out", str(archive)).returncode == 0

@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comanip.controller.parameters import CONTROLLER_PARAMETERS
 from comanip.orchestrator.cosim.results import Result
+from comanip.plant.parameters import HUMAN_PARAMETERS, PLANT_PARAMETERS
 from fmpy.util import read_csv
 
 COMANIP = [sys.executable, "-m", "comanip"]
@@ -152,7 +154,7 @@ def test_short_run_writes_every_file_and_its_provenance(fmus, tmp_path):
     assert es_params["Controller.mode"]["value"] == 1 and p["parameters"]["baseline"]["Controller.mode"]["value"] == 0
     assert es_params["Controller.delay_steps"]["value"] == 0  # the master's: Gauss-Seidel, controller before plant
     assert es_params["Plant.m_final"]["source"].endswith("paper.ssv")
-    assert len(es_params) == 12 + 7 + 22  # every parameter of the three FMUs
+    assert len(es_params) == len(PLANT_PARAMETERS) + len(HUMAN_PARAMETERS) + len(CONTROLLER_PARAMETERS)  # all
 
 
 def test_step_moves_the_controllers_h_with_it(fmus, tmp_path):
@@ -344,7 +346,7 @@ def test_a_foreign_system_gets_its_csv_and_says_what_does_not_apply(fmus, tmp_pa
     assert len(m["provenance"]["figures_skipped"]) == 4 and "figure skipped: fig8_human_force.png" in out.stdout
     applied = m["provenance"]["parameters"]["run"]
     assert applied["Arm.substeps"] == {"value": 1, "source": "the FMU's start value"}  # defaults are recorded too
-    assert len(applied) == 12 + 7
+    assert len(applied) == len(PLANT_PARAMETERS) + len(HUMAN_PARAMETERS)
 
 
 def test_string_parameters_pass_through_set_and_ssv(tmp_path):

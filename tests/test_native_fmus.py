@@ -179,10 +179,10 @@ def _inputs(model, rng, n):
     return {"x": -0.0 + walk(1e-4), "y": 0.52 + walk(1e-4)}
 
 
-def _drive(hosts, model, seed, steps, fixed_step, start=0.0):
-    """The same calls on every host: parameters, then ``steps`` communication steps from the same seeded inputs
-    (fixed-step FMUs: mostly h, some of 2-4 h, slivers; variable-step: random steps), retunes mid-run.  Returns per
-    host (outputs after each step, statuses, log)."""
+def _drive(hosts, model, seed, steps, fixed_step, start=0.0, parameters=None):
+    """The same calls on every host: parameters (``parameters``, else PARAMETERS'), then ``steps`` communication
+    steps from the same seeded inputs (fixed-step FMUs: mostly h, some of 2-4 h, slivers; variable-step: random
+    steps), retunes mid-run.  Returns per host (outputs after each step, statuses, log)."""
     rng = np.random.default_rng(seed)
     inputs = _inputs(model, rng, steps)
     kinds = rng.integers(0, 10, steps)
@@ -194,7 +194,7 @@ def _drive(hosts, model, seed, steps, fixed_step, start=0.0):
         in_names, out_names = _io(host)
         assert set(in_names) == set(inputs)
         statuses = [host.call("init", start)[0]]
-        host.set_values(PARAMETERS[model])
+        host.set_values(PARAMETERS[model] if parameters is None else parameters)
         statuses.append(host.call("exitInitializationMode")[0])
         rows, t, k = [], start, 0
         for i in range(steps):
@@ -242,6 +242,32 @@ def test_random_inputs_give_the_same_outputs_bit_for_bit(twins, unzipped, fmi, m
     assert _same_bits(rows_n, rows_p), np.nanmax(np.abs(rows_n - rows_p))
     if model == "ComanipController":  # the multi-step path ran, with its one-time warning
         assert [m[0] for m in log_n] == [WARNING], log_n
+
+
+# the Plant's other mass laws (plant/parameters.py mass_law_of), switching and bending within the run's 0.15 s
+MASS_LAWS = {
+    "square": {"m_law": 1, "m_a": 45.0, "m_b": 12.0, "m_period": 0.02, "m_start": 0.013},
+    "table": {"m_law": 2, "m_points": 4, "m_t0": 0.01, "m_m0": 50.0, "m_t1": 0.05, "m_m1": 9.0, "m_t2": 0.0501,
+              "m_m2": 30.0, "m_t3": 0.12, "m_m3": 20.0},
+}
+
+
+@pytest.mark.parametrize("fmi", [2, 3], ids=["FMI 2.0", "FMI 3.0"])
+@pytest.mark.parametrize("law", MASS_LAWS)
+def test_the_plant_s_mass_laws_give_the_same_outputs_bit_for_bit(twins, unzipped, fmi, law):
+    python, native = _pair(twins, unzipped, fmi, "ComanipPlant")
+    parameters = {**PARAMETERS["ComanipPlant"], **MASS_LAWS[law]}
+    try:
+        (rows_p, status_p, log_p), (rows_n, status_n, log_n) = _drive(
+            [python, native], "ComanipPlant", seed=40 + fmi, steps=1500, fixed_step=False, parameters=parameters)
+    finally:
+        python.free()
+        native.free()
+    assert status_n == status_p and log_n == log_p
+    assert not [m for m in log_p if m[0] == ERROR], log_p
+    assert _same_bits(rows_n, rows_p), np.nanmax(np.abs(rows_n - rows_p))
+    m_load = rows_p[:, _io(python)[1].index("m_load")]
+    assert len(set(m_load)) >= (2 if law == "square" else 100), law  # the law switched / bent within the run
 
 
 @pytest.mark.parametrize("fmi", [2, 3], ids=["FMI 2.0", "FMI 3.0"])

@@ -15,7 +15,7 @@ import pytest
 from comanip.controller.controller import EstimateScaleController
 from comanip.controller.parameters import CONTROLLER_PARAMETERS, controller_params
 from comanip.plant.faults import FAULT_FAILED, FAULTS
-from comanip.plant.parameters import HUMAN_PARAMETERS, PLANT_PARAMETERS, make_human, make_plant
+from comanip.plant.parameters import HUMAN_PARAMETERS, MAX_MASS_POINTS, PLANT_PARAMETERS, make_human, make_plant
 from comanip.plant.validation import require_multiple_of_step
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
@@ -111,15 +111,35 @@ def bad_real(names):
 
 
 ARM = ("l1", "l2", "m1", "m2", "J1", "J2")
+POINTS = range(MAX_MASS_POINTS)
+
+
+def table(start, gaps, masses):
+    """The table law's breakpoints m_t0:m_m0 ..: times from ``start`` [s] on by ``gaps`` [s], ``masses`` [kg]."""
+    times = [start]
+    for gap in gaps:
+        times.append(times[-1] + gap)
+    return {**{f"m_t{k}": times[k] for k in POINTS}, **{f"m_m{k}": masses[k] for k in POINTS}}
+
+
+MASS_TABLES = st.builds(table, st.one_of(st.just(0.0), st.floats(0.0, 2.0)),
+                        st.lists(st.one_of(st.floats(1e-4, 2.0), st.floats(1e-9, 1e-3)), min_size=7, max_size=7),
+                        st.lists(st.one_of(around(30.0), st.just(10.0)), min_size=8, max_size=8))
 PLANT_VALUES = spoilt(
-    st.fixed_dictionaries({
+    st.tuples(st.fixed_dictionaries({
         **{name: around(PLANT_PARAMETERS[name][0]) for name in ARM},
         "q1_0": st.floats(-4.0, 4.0), "q2_0": st.floats(-4.0, 4.0),
         "m_final": around(10.0), "m_delta": st.one_of(around(40.0), st.just(0.0), st.floats(-9.0, 0.0)),
         "m_tau": around(2.0), "substeps": st.sampled_from([1, 1, 1, 2, 3, 7]),
-    }),
-    st.one_of(bad_real(ARM + ("q1_0", "q2_0", "m_final", "m_delta", "m_tau")),
+        "m_law": st.sampled_from([0, 0, 1, 2, 2]), "m_a": around(50.0), "m_b": around(10.0),
+        "m_period": st.one_of(around(0.02), around(1.0), st.sampled_from([2e-4, 0.04])),
+        "m_start": st.one_of(st.just(0.0), st.floats(-2.0, 2.0)), "m_points": st.integers(1, MAX_MASS_POINTS),
+    }), MASS_TABLES).map(lambda drawn: {**drawn[0], **drawn[1]}),
+    st.one_of(bad_real(ARM + ("q1_0", "q2_0", "m_final", "m_delta", "m_tau", "m_a", "m_b", "m_period", "m_start")
+                       + tuple(f"m_{x}{k}" for x in "tm" for k in POINTS)),
               st.tuples(st.just("m_delta"), st.floats(-1e3, -10.0)),
+              st.tuples(st.sampled_from([f"m_t{k}" for k in POINTS[1:]]), st.floats(0.0, 1.0)),  # not increasing
+              st.tuples(st.sampled_from(["m_law", "m_points"]), st.sampled_from([-1, 0, 3, 9, 2**31 - 1])),
               st.tuples(st.just("substeps"), st.sampled_from([0, -1, 1001, 2**31 - 1]))))
 PLANT_STATES = st.one_of(
     st.none(),
@@ -190,6 +210,10 @@ def test_plant_seeded_sweep_bit_for_bit(lib):
     for _ in range(400):
         values = paper_spread(rng, PLANT_PARAMETERS, ARM + ("m_final", "m_delta", "m_tau"))
         values.update(q1_0=rng.uniform(-3.0, 3.0), q2_0=rng.uniform(-3.0, 3.0), substeps=rng.choice([1, 1, 2, 3]))
+        values.update(paper_spread(rng, PLANT_PARAMETERS, ("m_a", "m_b", "m_period")), m_law=rng.choice([0, 1, 2]),
+                      m_start=rng.uniform(-1.0, 1.0), m_points=rng.randint(1, MAX_MASS_POINTS))
+        values.update(table(rng.uniform(0.0, 1.0), [rng.uniform(1e-3, 2.0) for _ in POINTS[1:]],
+                            [rng.uniform(5.0, 60.0) for _ in POINTS]))
         py, c = make_plant(values), NativePlant(lib, values)
         state = (values["q1_0"], values["q2_0"], rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0))
         py.set_state(*state)
@@ -200,6 +224,40 @@ def test_plant_seeded_sweep_bit_for_bit(lib):
             inputs = [rng.uniform(-300.0, 300.0) for _ in range(4)]
             same(outcome(py.step, t, h, *inputs), outcome(c.step, t, h, *inputs))
             t = t + h
+
+
+@pytest.mark.parametrize("law", [
+    {"m_law": 1, "m_a": 47.3, "m_b": 11.9, "m_period": 0.02, "m_start": 0.00731},
+    {"m_law": 1, "m_a": 5.0, "m_b": 45.0, "m_period": 2e-4, "m_start": -0.3},
+    {"m_law": 2, "m_points": 5, **table(0.013, [0.21, 1e-4, 0.7, 2.1, 1.0, 1.0, 1.0], [50.0, 12.5, 40.0, 7.0, 33.3,
+                                                                                       1.0, 1.0, 1.0])},
+    {"m_law": 2, "m_points": 1, "m_t0": 0.5, "m_m0": 21.0},
+], ids=["square", "square-fast", "table", "table-one-point"])
+def test_plant_mass_laws_bit_for_bit(lib, law):
+    """Each law's m(t) on a fine grid through its switches and breakpoints (and the ends, -0.0, NaN), and a run of
+    paper steps across them: equal bits."""
+    py, c = make_plant(law), NativePlant(lib, law)
+    times = [k * 1.7e-5 for k in range(-100, 60_000, 7)] + [-0.0, 1e300, NAN, 0.00731, 0.013, 0.223, 0.2231]
+    assert bits([py.mass(t) for t in times]) == bits([c.mass(t) for t in times])
+    assert len({py.mass(t) for t in times}) >= min(2, law.get("m_points", 2))  # the law varies over the grid
+    t = 0.0
+    for k in range(600):
+        inputs = (5.0 * math.sin(k * 1e-2), -3.0, 10.0 - 0.01 * k, 4.0)
+        assert bits(py.step(t, 5e-4, *inputs)) == bits(c.step(t, 5e-4, *inputs))
+        t += 5e-4
+
+
+@pytest.mark.parametrize("values", [
+    {"m_law": 3}, {"m_law": -1}, {"m_a": 0.0}, {"m_b": -1.0}, {"m_period": 0.0}, {"m_start": INF},
+    {"m_points": 0}, {"m_points": 9}, {"m_t3": -1.0}, {"m_m6": 0.0}, {"m_points": 3, "m_t2": 1.0},
+    {"m_points": 4, "m_t2": 0.5, "m_law": 2}, {"m_points": 2, "m_t2": 0.5},
+])
+def test_plant_mass_law_refusals_are_python_s(lib, values):
+    """A bad mass-law parameter: the same ParameterError message from C as from make_plant (a decreasing time past
+    the m_points used is no error)."""
+    py, c = outcome(make_plant, values), outcome(NativePlant, lib, values)
+    same(py, c)
+    assert py[0] == ("ok" if values == {"m_points": 2, "m_t2": 0.5} else "fault"), py
 
 
 def test_plant_faults_of_python_arithmetic(lib):

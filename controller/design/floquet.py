@@ -147,7 +147,8 @@ class LoopSpec:
         plant_arm = {k: p["Plant"].get(k, ARM_PARAMETERS[k][0]) for k in ARM_PARAMETERS}
         q = _pose(self.pose, self.parameters)
         out = {f"Plant.{k}": v for k, v in p["Plant"].items()}
-        out.update({"Plant.m_final": float(self.m), "Plant.m_delta": 0.0, "Plant.q1_0": q[0], "Plant.q2_0": q[1]})
+        out.update({"Plant.m_law": 0, "Plant.m_final": float(self.m), "Plant.m_delta": 0.0, "Plant.q1_0": q[0],
+                    "Plant.q2_0": q[1]})  # a constant load whatever law the parameters select
         out.update({f"Human.{k}": v for k, v in p["Human"].items()})
         out.update({"Human.dx_d": 0.0, "Human.dy_d": 0.0})  # target held at the pose (zero force at rest)
         out.update({f"Controller.{k}": self.s * plant_arm[k] for k in ARM_PARAMETERS})

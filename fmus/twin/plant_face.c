@@ -16,6 +16,18 @@ static void parameters(const double *real, const int *integer, cm_plant_params *
     v->l1 = R(l1), v->l2 = R(l2), v->m1 = R(m1), v->m2 = R(m2), v->J1 = R(J1), v->J2 = R(J2);
     v->q1_0 = R(q1_0), v->q2_0 = R(q2_0);
     v->m_final = R(m_final), v->m_delta = R(m_delta), v->m_tau = R(m_tau);
+    v->m_law = integer[CM_VAR_m_law];
+    v->m_a = R(m_a), v->m_b = R(m_b), v->m_period = R(m_period), v->m_start = R(m_start);
+    v->m_points = integer[CM_VAR_m_points];
+    /* the table's breakpoints m_t0:m_m0 .. m_t7:m_m7 (CM_MAX_MASS_POINTS) */
+    const int t_var[CM_MAX_MASS_POINTS] = {CM_VAR_m_t0, CM_VAR_m_t1, CM_VAR_m_t2, CM_VAR_m_t3,
+                                           CM_VAR_m_t4, CM_VAR_m_t5, CM_VAR_m_t6, CM_VAR_m_t7};
+    const int m_var[CM_MAX_MASS_POINTS] = {CM_VAR_m_m0, CM_VAR_m_m1, CM_VAR_m_m2, CM_VAR_m_m3,
+                                           CM_VAR_m_m4, CM_VAR_m_m5, CM_VAR_m_m6, CM_VAR_m_m7};
+    for (int k = 0; k < CM_MAX_MASS_POINTS; ++k) {
+        v->m_t[k] = real[t_var[k]];
+        v->m_m[k] = real[m_var[k]];
+    }
     v->substeps = integer[CM_VAR_substeps];
 }
 

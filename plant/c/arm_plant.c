@@ -1,5 +1,5 @@
 /*
- * plant/integrator.py ArmPlant, plant/mass_laws.py ExponentialMass and plant/parameters.py make_plant in C
+ * plant/integrator.py ArmPlant, plant/mass_laws.py's laws and plant/parameters.py make_plant in C
  * (arm_plant.h), operation for operation.
  *
  * Each RK4 stage solves eq. 6 with P_M = J^T (J q'' + J' q') moved to the left:
@@ -16,6 +16,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdio.h>
 
 #include "validation.h"
 
@@ -77,9 +78,45 @@ static double py_div(double a, double b, py_error *err)
     return a / b;
 }
 
-/* ExponentialMass.function(): m(t) = m_final + m_delta exp(-t / m_tau) [kg]; m_delta == 0: m_final */
+/* SquareWaveMass.function(): m_a before m_start and while the fractional part of (t - m_start) / m_period is
+ * < 0.5, else m_b [kg].  Python's x % 1.0 is fmod(x, 1.0) for x >= 0 (and a NaN for an infinite or NaN x: m_b). */
+static double square_mass(const cm_arm_plant *p, double t)
+{
+    if (t < p->m_start) {
+        return p->m_a;
+    }
+    return fmod((t - p->m_start) / p->m_period, 1.0) < 0.5 ? p->m_a : p->m_b;
+}
+
+/* PiecewiseLinearMass.__call__: linear between the breakpoints, constant beyond the ends (a NaN t: the last) */
+static double table_mass(const cm_arm_plant *p, double t)
+{
+    const double *ts = p->m_t, *ms = p->m_m;
+    const int n = p->m_points;
+    if (t <= ts[0]) {
+        return ms[0];
+    }
+    if (!(t < ts[n - 1])) {
+        return ms[n - 1];
+    }
+    int i = 1; /* bisect.bisect_right: the first breakpoint after t */
+    while (!(t < ts[i])) {
+        i++;
+    }
+    double t0 = ts[i - 1], t1 = ts[i];
+    return ms[i - 1] + (ms[i] - ms[i - 1]) * (t - t0) / (t1 - t0);
+}
+
+/* the law's function: ExponentialMass.function() m(t) = m_final + m_delta exp(-t / m_tau) [kg] (m_delta == 0:
+ * m_final), or the square wave's, or the table's */
 static double mass_function(const cm_arm_plant *p, double t, py_error *err)
 {
+    if (p->m_law == CM_MASS_SQUARE) {
+        return square_mass(p, t);
+    }
+    if (p->m_law == CM_MASS_TABLE) {
+        return table_mass(p, t);
+    }
     if (p->m_delta == 0.0) {
         return p->m_final;
     }
@@ -104,12 +141,52 @@ static cm_fault exponential_mass(double m_final, double m_delta, double m_tau, c
     return f;
 }
 
+/* mass_law_of's checks after the exponential's: m_law, SquareWaveMass, the table's breakpoints */
+static cm_fault other_mass_laws(const cm_plant_params *v, cm_message *why)
+{
+    cm_fault f = cm_require_integer("m_law", v->m_law, 0, 2, why);
+    if (f == CM_OK) {
+        f = cm_require_positive("m_a", v->m_a, why);
+    }
+    if (f == CM_OK) {
+        f = cm_require_positive("m_b", v->m_b, why);
+    }
+    if (f == CM_OK) {
+        f = cm_require_positive("m_period", v->m_period, why);
+    }
+    if (f == CM_OK) {
+        f = cm_require_finite("m_start", v->m_start, why);
+    }
+    if (f == CM_OK) {
+        f = cm_require_integer("m_points", v->m_points, 1, CM_MAX_MASS_POINTS, why);
+    }
+    for (int k = 0; f == CM_OK && k < CM_MAX_MASS_POINTS; k++) {
+        char t_name[12], m_name[12];
+        snprintf(t_name, sizeof t_name, "m_t%d", k);
+        snprintf(m_name, sizeof m_name, "m_m%d", k);
+        f = cm_require_nonnegative(t_name, v->m_t[k], why);
+        if (f == CM_OK) {
+            f = cm_require_positive(m_name, v->m_m[k], why);
+        }
+        if (f == CM_OK && 0 < k && k < v->m_points && !(v->m_t[k] > v->m_t[k - 1])) {
+            char r[40], b[40];
+            f = cm_parameter_error(why, t_name, cm_repr(r, sizeof r, v->m_t[k]),
+                                   "> m_t%d = %s (strictly increasing times)", k - 1,
+                                   cm_repr(b, sizeof b, v->m_t[k - 1]));
+        }
+    }
+    return f;
+}
+
 cm_fault cm_arm_plant_init(cm_arm_plant *p, const cm_plant_params *v, cm_message *why)
 {
     /* make_plant: ArmParams(...) checks the arm, then ExponentialMass, then ArmPlant its substeps and q0 */
     cm_fault f = cm_check_arm(v->l1, v->l2, v->m1, v->m2, v->J1, v->J2, "", why);
     if (f == CM_OK) {
         f = exponential_mass(v->m_final, v->m_delta, v->m_tau, why);
+    }
+    if (f == CM_OK) {
+        f = other_mass_laws(v, why);
     }
     if (f == CM_OK) {
         f = cm_require_integer("substeps", v->substeps, 1, CM_MAX_SUBSTEPS, why);
@@ -136,6 +213,16 @@ cm_fault cm_arm_plant_init(cm_arm_plant *p, const cm_plant_params *v, cm_message
     p->m_final = v->m_final;
     p->m_delta = v->m_delta;
     p->m_tau = v->m_tau;
+    p->m_law = v->m_law;
+    p->m_a = v->m_a;
+    p->m_b = v->m_b;
+    p->m_period = v->m_period;
+    p->m_start = v->m_start;
+    p->m_points = v->m_points;
+    for (int k = 0; k < CM_MAX_MASS_POINTS; k++) {
+        p->m_t[k] = v->m_t[k];
+        p->m_m[k] = v->m_m[k];
+    }
     p->substeps = v->substeps;
     p->q1_0 = v->q1_0;
     p->q2_0 = v->q2_0;
