@@ -29,6 +29,13 @@ With the paper's gains, delay_steps = 1 keeps the loop stable over [10, 50] kg
 for host delays of 0, 1 and 2 steps (``comanip design sample --delay-steps``);
 delay_steps = 0 is the paper's controller, stable only without host delay.
 
+The window's first samples (docs/stability.md, "The first sample of a window").  Samples 0 .. D^ of a window
+show the amplification force (the backward difference q''_0 spans the step before the window); the chain does
+not integrate them.  What the controller applies there is ``first_sample``: FIRST_SAMPLE_SKIP (0, the default)
+applies only the frozen chain's -K_0 eta (the stale acceleration skipped); FIRST_SAMPLE_STALE (1) applies eq. 11
+as written, -K_0 eta - K_1 x'' (p = 1; any p: -sum_{i<p} K_i eta^(i) - K_p x''), with the stale acceleration
+that sample shows (the predictor's term added as for an integrated sample), as a literal reading of the paper does.
+
 A step whose estimate or torque leaves the bounds derived from the parameters
 (|F_hat| <= 10 F_H_max, |tau_i| <= 10 (l1 + l2)(1 + Psi) F_H_max) raises
 ControllerFault: a diverging loop is an error, not silent numbers.
@@ -56,12 +63,16 @@ __all__ = [
     "MODE_BASELINE",
     "MODE_ES",
     "MAX_DELAY_STEPS",
+    "FIRST_SAMPLE_SKIP",
+    "FIRST_SAMPLE_STALE",
     "ESTIMATE_BOUND_FACTOR",
     "ControllerFault",
 ]
 
 MODE_BASELINE = 0  # compensation only, the paper's "H + LC"
 MODE_ES = 1  # estimate/scale, the paper's "E/S"
+FIRST_SAMPLE_SKIP = 0  # a window's first samples apply -K_0 eta only (the stale acceleration skipped)
+FIRST_SAMPLE_STALE = 1  # they apply -K_0 eta - K_1 x'' with the stale x'' they show (a literal reading of the paper)
 MAX_DELAY_STEPS = 4  # the largest host delay the controller can be told (the design tools judge stability)
 ESTIMATE_BOUND_FACTOR = 10.0  # |F_hat| beyond this many times F_H_max is a fault
 
@@ -82,7 +93,8 @@ class ControllerParams:
     T, T0 [s]: cycle and estimation window; Phi: wanted amplification; M_min,
     M_max [kg]: the mass range the gains must cover; h [s]: macro step; mode 0/1;
     delay_steps: the host's extra delay D^ in macro steps (0 .. MAX_DELAY_STEPS);
-    F_H_max [N]: the largest human force, from which the fault bounds follow.
+    F_H_max [N]: the largest human force, from which the fault bounds follow; first_sample: what a window's
+    samples 0 .. D^ apply, FIRST_SAMPLE_SKIP (0) or FIRST_SAMPLE_STALE (1).
     """
 
     arm: ArmParams = PAPER_ARM
@@ -96,6 +108,7 @@ class ControllerParams:
     mode: int = MODE_ES
     delay_steps: int = 0
     F_H_max: float = 100.0
+    first_sample: int = FIRST_SAMPLE_SKIP
     n_T: int = field(init=False, repr=False, compare=False)
     n_T0: int = field(init=False, repr=False, compare=False)
 
@@ -112,6 +125,7 @@ class ControllerParams:
         object.__setattr__(self, "mode", mode)
         object.__setattr__(self, "delay_steps", delay)
         object.__setattr__(self, "F_H_max", require_positive("F_H_max", self.F_H_max))
+        object.__setattr__(self, "first_sample", require_integer("first_sample", self.first_sample, 0, 1))
         object.__setattr__(self, "gains", gains)
         object.__setattr__(self, "n_T", n_T)
         object.__setattr__(self, "n_T0", n_T0)
@@ -161,11 +175,12 @@ class EstimateScaleController:
         arm = params.arm
         m11, m22, k = arm_constants(arm)
         # bound once for step: the nominal arm (l1, l2; M11, M22, k of eq. 32), the sampling, the schedule,
-        # K_0 (F_hat_H = K_0 eta) and K_1 if p = 1 (else None), Psi and the bounds
+        # K_0 (F_hat_H = K_0 eta) and K_1 if p = 1 (else None), Psi and the bounds, the first samples' convention
         gains = self.est_x.gains
         self.constants = (arm.l1, arm.l2, m11, m22, k, params.h, self.t_start, params.mode == MODE_BASELINE,
                           params.n_T, params.n_T0, params.delay_steps, params.M_min, gains[0],
-                          gains[1] if len(gains) == 2 else None, self.psi, self.f_bound, self.tau_bound)
+                          gains[1] if len(gains) == 2 else None, self.psi, self.f_bound, self.tau_bound,
+                          params.first_sample == FIRST_SAMPLE_STALE)
 
     def reset(self):
         self.est_x.reset()
@@ -182,7 +197,8 @@ class EstimateScaleController:
         return int(round((t - self.t_start) / self.params.h))
 
     def step(self, t, q1, q2, dq1, dq2):
-        l1, l2, m11, m22, k, h, t_start, baseline, n_T, n_T0, D, M_min, K0, K1, psi, f_bound, tau_bound = self.constants
+        (l1, l2, m11, m22, k, h, t_start, baseline, n_T, n_T0, D, M_min, K0, K1, psi, f_bound, tau_bound,
+         stale) = self.constants
         if not math.isfinite(q1 + q2 + dq1 + dq2):  # a NaN or an infinity in any of them (or a huge sum)
             self._check_inputs(t, q1, q2, dq1, dq2)
         prev = self.prev_dq
@@ -209,8 +225,8 @@ class EstimateScaleController:
         est_x, est_y = self.est_x, self.est_y
         i = round((t - t_start) / h) % n_T  # the step's place in its cycle
         if i <= n_T0:
-            if i > D:
-                # This sample shows the force commanded D^ + 1 steps ago, an estimation force: integrate
+            integrate = i > D
+            if integrate or stale:
                 # eta^(p) := J^{-T} P_M = the load's acceleration x'' = J q'' + J' q' (eq. 34), with the
                 # acceleration still to come from the forces in flight (zero for D^ = 0).
                 ax = j11 * a1 + j12 * a2 - j21 * w1s - j22 * w2s
@@ -218,6 +234,8 @@ class EstimateScaleController:
                 if D:
                     ax += (self.sent_x[-1] - self.sent_x[0]) / M_min
                     ay += (self.sent_y[-1] - self.sent_y[0]) / M_min
+            if integrate:
+                # This sample shows the force commanded D^ + 1 steps ago, an estimation force: integrate it.
                 if K1 is None:  # p > 1: the chains of eqs. 11-13
                     fx = est_x.update(ax)
                     fy = est_y.update(ay)
@@ -226,6 +244,12 @@ class EstimateScaleController:
                     ex, ey = eta_x[0] + h * ax, eta_y[0] + h * ay
                     eta_x[0], eta_y[0] = ex, ey
                     fx, fy = -K1 * ax - K0 * ex, -K1 * ay - K0 * ey
+            elif stale:  # window start, first_sample = stale: eq. 11 with the stale x'', the chain frozen
+                if K1 is None:
+                    fx = est_x.force_stale(ax)
+                    fy = est_y.force_stale(ay)
+                else:
+                    fx, fy = -K1 * ax - K0 * est_x.eta[0], -K1 * ay - K0 * est_y.eta[0]
             else:  # window start: the samples still show the amplification force; the chain stays frozen
                 fx = est_x.force_frozen()
                 fy = est_y.force_frozen()

@@ -62,6 +62,13 @@ class IntegratorChainEstimator:
         eta[0] = e
         return -K1 * top - K0 * e
 
+    def force_stale(self, top):
+        """F_hat of eq. 11 with the chain frozen and eta^(p) = ``top`` [m/s^2] (not integrated) [N]."""
+        total = 0.0
+        for K, e in zip(self.gains, self.eta):  # K_0 .. K_{p-1}
+            total += K * e
+        return -self.gains[-1] * top - total
+
     def force_frozen(self):
         """F_hat of eq. 11 with the chain frozen and eta^(p) taken as 0 [N]."""
         total = 0.0

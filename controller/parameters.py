@@ -8,7 +8,7 @@ Each entry: name -> (default, unit, description).
 from ..plant.parameters import ARM_PARAMETERS, make_arm, merged
 from ..plant.time_grid import MACRO_STEP
 from ..plant.validation import require_integer
-from .controller import MAX_DELAY_STEPS, ControllerParams, EstimateScaleController
+from .controller import FIRST_SAMPLE_SKIP, MAX_DELAY_STEPS, ControllerParams, EstimateScaleController
 
 __all__ = ["CONTROLLER_PARAMETERS", "CONTROLLER_RANGES", "HOST_PARAMETERS", "MAX_P", "DEFAULT_DELAY_STEPS",
            "controller_params", "make_controller", "split_parameters"]
@@ -41,6 +41,9 @@ CONTROLLER_PARAMETERS = dict(
                  "(libcosim, ecos, Simulink, OMSimulator); compensated by a predictor with M_min"),
     F_H_max=(100.0, "N", "largest human force; an estimate beyond 10 F_H_max, or a torque beyond "
              "10 F_H_max (1 + Psi)(l1 + l2), is a fault (the loop diverged)"),
+    first_sample=(FIRST_SAMPLE_SKIP, "1", "what a window's first sample (samples 0 .. delay_steps) applies: 0 skip, "
+                  "-K_0 eta only (the stale acceleration skipped); 1 stale, -K_0 eta - K_1 x'' with the stale x'' "
+                  "it shows (a literal reading of the paper); docs/stability.md"),
 )
 
 # Parameters that describe the host running the FMU, not the scenario: parameter sets (SSV) leave
@@ -63,6 +66,7 @@ CONTROLLER_RANGES = {
     "mode": (0, 1),
     "delay_steps": (0, MAX_DELAY_STEPS),
     "F_H_max": (0.0, None),
+    "first_sample": (0, 1),
 }
 
 
@@ -82,6 +86,7 @@ def controller_params(values=None):
         mode=v["mode"],
         delay_steps=v["delay_steps"],
         F_H_max=v["F_H_max"],
+        first_sample=v["first_sample"],
     )
 
 

@@ -97,7 +97,7 @@ class HumanState(ctypes.Structure):
 class ControllerParams(ctypes.Structure):
     _fields_ = ([(name, D) for name in ("l1", "l2", "m1", "m2", "J1", "J2")] + [("p", I), ("K", D * 6)]
                 + [(name, D) for name in ("T", "T0", "Phi", "M_min", "M_max", "h")]
-                + [("mode", I), ("delay_steps", I), ("F_H_max", D)])
+                + [("mode", I), ("delay_steps", I), ("F_H_max", D), ("first_sample", I)])
 
 
 class ControllerState(ctypes.Structure):
@@ -107,7 +107,7 @@ class ControllerState(ctypes.Structure):
                 + [(name, D) for name in ("M_min", "psi", "f_bound", "tau_bound")]
                 + [("p", I), ("gains", D * 6), ("est_h", D), ("eta_x", D * 5), ("eta_y", D * 5)]
                 + [("has_prev", I), ("prev_dq1", D), ("prev_dq2", D), ("hold_x", D), ("hold_y", D)]
-                + [("n_sent", I), ("sent_x", D * 5), ("sent_y", D * 5)])
+                + [("n_sent", I), ("sent_x", D * 5), ("sent_y", D * 5), ("stale", I)])
 
 
 _STRUCTS = (PlantParams, ArmPlantState, HumanParams, HumanState, ControllerParams, ControllerState, Message)
@@ -350,10 +350,10 @@ class NativeController:
     @property
     def constants(self):
         """EstimateScaleController.constants: l1, l2, M11, M22, k, h, t_start, baseline, N_T, N_T0, D^, M_min, K_0,
-        K_1 (p = 1; else None), Psi, the estimate's and the torque's bounds."""
+        K_1 (p = 1; else None), Psi, the estimate's and the torque's bounds, first_sample stale."""
         c = self.c
         return (c.l1, c.l2, c.m11, c.m22, c.k, c.h, c.t_start, bool(c.baseline), int(c.n_T), int(c.n_T0), c.D,
-                c.M_min, c.gains[0], c.gains[1] if c.p == 1 else None, c.psi, c.f_bound, c.tau_bound)
+                c.M_min, c.gains[0], c.gains[1] if c.p == 1 else None, c.psi, c.f_bound, c.tau_bound, bool(c.stale))
 
     @property
     def eta(self):

@@ -27,7 +27,8 @@ OK, WARNING, ERROR = 0, 1, 3
 PARAMETERS = {
     "ComanipPlant": {"l1": 0.65, "m2": 2.5, "m_final": 12.0, "m_delta": 25.0, "m_tau": 2.5, "substeps": 2},
     "ComanipHuman": {"K": 450.0, "T_p": 0.12, "F_max": 80.0, "dx_d": 0.25, "dy_d": -0.1, "t_move": 0.05},
-    "ComanipController": {"Phi": 2.5, "F_H_max": 120.0, "delay_steps": 0, "M_max": 45.0, "T": 0.012},
+    "ComanipController": {"Phi": 2.5, "F_H_max": 120.0, "delay_steps": 0, "M_max": 45.0, "T": 0.012,
+                          "first_sample": 0},
 }
 # tunable parameters retuned mid-run: name -> values taken in turn
 RETUNES = {"ComanipHuman": {"dx_d": (0.3, 0.1), "F_max": (60.0, 90.0)}, "ComanipController": {"Phi": (2.0, 3.5)}}
@@ -268,6 +269,23 @@ def test_the_plant_s_mass_laws_give_the_same_outputs_bit_for_bit(twins, unzipped
     assert _same_bits(rows_n, rows_p), np.nanmax(np.abs(rows_n - rows_p))
     m_load = rows_p[:, _io(python)[1].index("m_load")]
     assert len(set(m_load)) >= (2 if law == "square" else 100), law  # the law switched / bent within the run
+
+
+@pytest.mark.parametrize("fmi", [2, 3], ids=["FMI 2.0", "FMI 3.0"])
+@pytest.mark.parametrize("delay_steps", [0, 1])
+def test_the_controller_s_stale_first_sample_gives_the_same_outputs_bit_for_bit(twins, unzipped, fmi, delay_steps):
+    """Controller.first_sample = 1 (stale): -K_0 eta - K_1 x'' at a window's first samples, in both FMUs alike."""
+    python, native = _pair(twins, unzipped, fmi, "ComanipController")
+    parameters = {**PARAMETERS["ComanipController"], "first_sample": 1, "delay_steps": delay_steps}
+    try:
+        (rows_p, status_p, log_p), (rows_n, status_n, log_n) = _drive(
+            [python, native], "ComanipController", seed=50 + fmi, steps=600, fixed_step=True, parameters=parameters)
+    finally:
+        python.free()
+        native.free()
+    assert status_n == status_p and log_n == log_p
+    assert not [m for m in log_p if m[0] == ERROR], log_p
+    assert _same_bits(rows_n, rows_p), np.nanmax(np.abs(rows_n - rows_p))
 
 
 @pytest.mark.parametrize("fmi", [2, 3], ids=["FMI 2.0", "FMI 3.0"])

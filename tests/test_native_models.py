@@ -363,7 +363,8 @@ def test_minimum_jerk_bit_for_bit(lib, t, t_move):
 
 @st.composite
 def controller_values(draw):
-    """Controller parameter values around the paper's: p 1..5, mode 0/1, delay_steps 0..4, T and T0 on the grid."""
+    """Controller parameter values around the paper's: p 1..5, mode 0/1, delay_steps 0..4, T and T0 on the grid,
+    first_sample skip/stale."""
     v = {name: draw(around(CONTROLLER_PARAMETERS[name][0])) for name in ARM}
     p = draw(st.integers(1, 5))
     v["p"] = p
@@ -377,7 +378,7 @@ def controller_values(draw):
     n_T = n_T0 + draw(st.integers(1, 25))
     v.update(h=h, T=n_T * h, T0=n_T0 * h, Phi=draw(st.floats(0.0, 6.0)), M_min=M_min,
              mode=draw(st.sampled_from([0, 1, 1])), delay_steps=draw(st.integers(0, min(4, n_T0 - 1))),
-             F_H_max=draw(around(100.0)))
+             F_H_max=draw(around(100.0)), first_sample=draw(st.sampled_from([0, 1])))
     v["M_max"] = v["M_min"] + draw(st.floats(0.0, 60.0))
     return v
 
@@ -386,6 +387,7 @@ BAD_CONTROLLER = st.one_of(
     bad_real(ARM + ("T", "T0", "Phi", "M_min", "M_max", "h", "F_H_max", "K_0", "K_1", "K_2")),
     st.tuples(st.just("p"), st.sampled_from([0, -1, 6])),
     st.tuples(st.just("mode"), st.sampled_from([-1, 2, 7])),
+    st.tuples(st.just("first_sample"), st.sampled_from([-1, 2, 5])),
     st.tuples(st.just("delay_steps"), st.sampled_from([-1, 5, 3, 4])),  # 3, 4: maybe >= T0 / h
     st.tuples(st.just("T0"), st.sampled_from([0.01, 0.02, 0.0051234])),  # >= T, off the grid
     st.tuples(st.just("T"), st.sampled_from([0.0100000001, 0.0123456, 1e300])),
@@ -463,7 +465,8 @@ def test_controller_steps_bit_for_bit(lib, values, samples, t_start, first, retu
 
 def test_controller_seeded_sweep_bit_for_bit(lib):
     """200 seeded draws: the arm, M_min, Phi, F_H_max within +-50 %, p 1..5 with gains K_0 ~ 1e5, h, T and T0 on
-    its grid, mode, delay_steps; 80 samples of a random walk each (two cycles or more), Phi retuned at times."""
+    its grid, mode, delay_steps, first_sample; 80 samples of a random walk each (two cycles or more), Phi retuned at
+    times."""
     rng = random.Random(32)
     for _ in range(200):
         values = paper_spread(rng, CONTROLLER_PARAMETERS, ARM + ("M_min", "Phi", "F_H_max"))
@@ -473,7 +476,8 @@ def test_controller_seeded_sweep_bit_for_bit(lib):
         h, n_T0 = rng.choice([1e-4, 5e-5, 2e-4, 10.0 ** rng.uniform(-5.0, -3.0)]), rng.randint(1, 30)
         values.update({f"K_{i}": gains[i] for i in range(p + 1)}, p=p, h=h, T0=n_T0 * h,
                       T=(n_T0 + rng.randint(1, 30)) * h, M_max=values["M_min"] * rng.uniform(1.0, 6.0),
-                      mode=rng.choice([0, 1, 1, 1]), delay_steps=rng.randint(0, min(4, n_T0 - 1)))
+                      mode=rng.choice([0, 1, 1, 1]), delay_steps=rng.randint(0, min(4, n_T0 - 1)),
+                      first_sample=rng.choice([0, 1]))
         t_start = rng.uniform(-1.0, 1.0)
         py = EstimateScaleController(controller_params(values), t_start=t_start)
         c = NativeController(lib, values, t_start)
@@ -608,3 +612,38 @@ def test_require_multiple_of_step(lib, h, value, on_grid, off):
     if on_grid and math.isfinite(value):
         value = value * h * (1.0 + off)
     same(outcome(require_multiple_of_step, "T", value, h), outcome(require_multiple_of_step_c, lib, "T", value, h))
+
+
+@pytest.mark.parametrize("p, D", [(1, 0), (1, 2), (3, 0)])
+def test_controller_first_sample_conventions_bit_for_bit(lib, p, D):
+    """first_sample skip and stale, Python and C, on the same 250 samples: equal bits in each convention.  The two
+    conventions differ at a window's samples 0 .. D^; for D^ = 0 only there (the chain, fed the same samples, stays
+    the same; for D^ > 0 the predictor passes the difference on)."""
+    values = {"p": p, "K_0": 1e5, "K_1": -5.0 if p == 1 else 40.0, "K_2": 2.0, "K_3": -4.0, "delay_steps": D}
+    rng = random.Random(33)
+    q = [PAPER_Q[0], PAPER_Q[1], 0.0, 0.0]
+    samples = []
+    for _ in range(250):
+        q[2] += rng.uniform(-1e-5, 1e-5)
+        q[3] += rng.uniform(-1e-5, 1e-5)
+        q[0] += 1e-4 * q[2]
+        q[1] += 1e-4 * q[3]
+        samples.append(tuple(q))
+    runs = {}
+    for convention in (0, 1):
+        v = {**values, "first_sample": convention}
+        py, c = make_controller_pair(lib, v)
+        rows = [py.step(k * 1e-4, *s) for k, s in enumerate(samples)]
+        assert bits(sum(rows, ())) == bits(sum((c.step(k * 1e-4, *s) for k, s in enumerate(samples)), ()))
+        runs[convention] = rows
+    n_T = 100
+    for k, (skip, stale) in enumerate(zip(runs[0], runs[1])):
+        first = k % n_T <= D
+        if first:
+            assert skip[4:6] != stale[4:6], k  # F_R
+        elif D == 0:
+            assert skip == stale, k
+
+
+def make_controller_pair(lib, values):
+    return EstimateScaleController(controller_params(values)), NativeController(lib, values)

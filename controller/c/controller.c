@@ -7,6 +7,8 @@
  * (F_R = F_hat = -sum K_i eta^(i), eqs. 11, 27), amplification over the others (F_R = Psi F_hat_H, eqs. 27, 31);
  * tau = tau_lin + J^T F_R.  delay_steps D^ > 0: the window integrates from step D^ + 1 on, and each sample gets the
  * acceleration its forces in flight will produce, (F_{k-1} - F_{k-1-D^}) / M_min (docs/design.md, "Host delay").
+ * The window's samples 0 .. D^ apply -K_0 eta (first_sample skip) or -K_0 eta - K_1 x'' with their stale x''
+ * (first_sample stale), the chain frozen.
  *
  * Step numbers.  Python's round((t - t_start) / h) is an exact integer of any size, N_T and N_T0 too (each is the
  * integer value of a double, which a double holds exactly); `round(x) % N_T` is floor-modulo.  The twin keeps
@@ -64,6 +66,9 @@ cm_fault cm_controller_params_check(const cm_controller_params *v, cm_message *w
     if (f == CM_OK) {
         f = cm_require_positive("F_H_max", v->F_H_max, why);
     }
+    if (f == CM_OK) {
+        f = cm_require_integer("first_sample", v->first_sample, 0, 1, why);
+    }
     return f;
 }
 
@@ -88,6 +93,7 @@ static void bind_constants(cm_controller *c, const cm_controller_params *v)
     c->n_T0 = n_T0;
     c->D = v->delay_steps;
     c->M_min = v->M_min;
+    c->stale = v->first_sample == CM_FIRST_SAMPLE_STALE;
 }
 
 cm_fault cm_controller_init(cm_controller *c, const cm_controller_params *v, double t_start, cm_message *why)
@@ -157,6 +163,16 @@ static double force_frozen(const double *eta, const double *K, int p)
         total += K[i] * eta[i];
     }
     return -total;
+}
+
+/* IntegratorChainEstimator.force_stale: F_hat of eq. 11 with the chain frozen and eta^(p) = top (not integrated) */
+static double force_stale(const double *eta, const double *K, int p, double top)
+{
+    double total = 0.0;
+    for (int i = 0; i < p; i++) { /* K_0 .. K_{p-1} */
+        total += K[i] * eta[i];
+    }
+    return -K[p] * top - total;
 }
 
 /* check_regular (plant/arm.py): J(q) singular when |sin(theta2 - theta1)| < SINGULARITY_TOLERANCE */
@@ -300,16 +316,19 @@ cm_fault cm_controller_step(cm_controller *c, double t, double q1, double q2, do
     double fx, fy, frx = 0.0, fry = 0.0, fhx, fhy;
     int phase;
     if (in_window) {
-        if (integrate) {
-            /* This sample shows the force commanded D^ + 1 steps ago, an estimation force: integrate
-             * eta^(p) := J^{-T} P_M = the load's acceleration x'' = J q'' + J' q' (eq. 34), with the acceleration
+        double ax = 0.0, ay = 0.0;
+        if (integrate || c->stale) {
+            /* eta^(p) := J^{-T} P_M = the load's acceleration x'' = J q'' + J' q' (eq. 34), with the acceleration
              * still to come from the forces in flight (zero for D^ = 0). */
-            double ax = j11 * a1 + j12 * a2 - j21 * w1s - j22 * w2s;
-            double ay = j21 * a1 + j22 * a2 + j11 * w1s + j12 * w2s;
+            ax = j11 * a1 + j12 * a2 - j21 * w1s - j22 * w2s;
+            ay = j21 * a1 + j22 * a2 + j11 * w1s + j12 * w2s;
             if (D) {
                 ax += (c->sent_x[c->n_sent - 1] - c->sent_x[0]) / M_min;
                 ay += (c->sent_y[c->n_sent - 1] - c->sent_y[0]) / M_min;
             }
+        }
+        if (integrate) {
+            /* This sample shows the force commanded D^ + 1 steps ago, an estimation force: integrate it. */
             if (p != 1) { /* p > 1: the chains of eqs. 11-13 */
                 fx = update(c->eta_x, c->gains, p, c->est_h, ax);
                 fy = update(c->eta_y, c->gains, p, c->est_h, ay);
@@ -319,6 +338,14 @@ cm_fault cm_controller_step(cm_controller *c, double t, double q1, double q2, do
                 c->eta_y[0] = ey;
                 fx = -K1 * ax - K0 * ex;
                 fy = -K1 * ay - K0 * ey;
+            }
+        } else if (c->stale) { /* window start, first_sample = stale: eq. 11 with the stale x'', the chain frozen */
+            if (p != 1) {
+                fx = force_stale(c->eta_x, c->gains, p, ax);
+                fy = force_stale(c->eta_y, c->gains, p, ay);
+            } else {
+                fx = -K1 * ax - K0 * c->eta_x[0];
+                fy = -K1 * ay - K0 * c->eta_y[0];
             }
         } else { /* window start: the samples still show the amplification force; the chain stays frozen */
             fx = force_frozen(c->eta_x, c->gains, p);

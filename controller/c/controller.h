@@ -16,9 +16,11 @@
 #define CM_MAX_DELAY_STEPS 4 /* controller/controller.py MAX_DELAY_STEPS */
 #define CM_MODE_BASELINE 0   /* H + LC */
 #define CM_MODE_ES 1         /* E/S */
+#define CM_FIRST_SAMPLE_SKIP 0  /* a window's first samples apply -K_0 eta only */
+#define CM_FIRST_SAMPLE_STALE 1 /* ... -K_0 eta - K_1 x'' with the stale x'' they show */
 
 /* CONTROLLER_PARAMETERS: nominal arm [m, kg, kg m^2], p, K_0..K_5 (those above K_p ignored), T, T0 [s], Phi,
- * M_min, M_max [kg], h [s], mode, delay_steps, F_H_max [N] */
+ * M_min, M_max [kg], h [s], mode, delay_steps, F_H_max [N], first_sample (CM_FIRST_SAMPLE_SKIP or _STALE) */
 typedef struct {
     double l1, l2, m1, m2, J1, J2;
     int p;
@@ -26,6 +28,7 @@ typedef struct {
     double T, T0, Phi, M_min, M_max, h;
     int mode, delay_steps;
     double F_H_max;
+    int first_sample;
 } cm_controller_params;
 
 /* EstimateScaleController */
@@ -49,10 +52,11 @@ typedef struct {
     double hold_x, hold_y;                   /* F_hat_H held for the amplification [N] */
     int n_sent;                              /* len(sent_x) = delay_steps + 1 at reset */
     double sent_x[CM_MAX_DELAY_STEPS + 1], sent_y[CM_MAX_DELAY_STEPS + 1]; /* F_R of steps k-1-D^ .. k-1 [N] */
+    int stale; /* first_sample == CM_FIRST_SAMPLE_STALE (bound by retune) */
 } cm_controller;
 
 /* controller_params' checks, in Python's order (p; the arm; mode; delay_steps; check_schedule; delay_steps < N_T0;
- * check_gains; F_H_max) */
+ * check_gains; F_H_max; first_sample) */
 cm_fault cm_controller_params_check(const cm_controller_params *v, cm_message *why);
 /* EstimateScaleController(controller_params(v), t_start): the checks, then construct and reset */
 cm_fault cm_controller_init(cm_controller *c, const cm_controller_params *v, double t_start, cm_message *why);

@@ -18,7 +18,9 @@ with a constant load m [kg] -- not only the estimation loop (``sampling``, ``com
   K_0..K_p, any p), the estimate/apply switching of eq. 27 (estimation for T0 = N_T0 h,
   amplification F_R = Psi F_hat for T - T0, Psi = (Phi T + T0)/(T - T0) of eq. 31), and the
   host-delay compensation D^ (``delay_steps``: skips the samples 0..D^ of a window, Smith
-  predictor a^_k = a_k + (F_{k-1} - F_{k-1-D^})/M_min);
+  predictor a^_k = a_k + (F_{k-1} - F_{k-1-D^})/M_min); what those samples apply,
+  ``Controller.first_sample`` (0 skip: -K_0 eta; 1 stale: -K_0 eta - K_1 x'' with their stale x''),
+  is the controller's own code, so the monodromy's rows at the window's first samples follow it;
 * the host delay D exactly as simulate_closed_loop composes it: D = 0 Gauss-Seidel,
   D = 1 Jacobi (the human's AND the controller's outputs reach the plant one step late),
   D >= 2 Jacobi + ``extra_delay`` = D - 1 (only the controller's outputs later still).

@@ -22,6 +22,7 @@ static void parameters(const double *real, const int *integer, cm_controller_par
     v->T = R(T), v->T0 = R(T0), v->Phi = R(Phi), v->M_min = R(M_min), v->M_max = R(M_max), v->h = R(h);
     v->mode = I(mode), v->delay_steps = I(delay_steps);
     v->F_H_max = R(F_H_max);
+    v->first_sample = I(first_sample);
 }
 
 /* ComanipController.initialise */
