@@ -24,13 +24,14 @@ Standard library only (runs inside FMUs).
 from collections import namedtuple
 
 __all__ = ["Range", "RANGES", "POSITIVE", "NONNEGATIVE", "FINITE", "INTEGER", "MAX_SUBSTEPS", "MAX_P",
-           "MAX_DELAY_STEPS", "ARM_NAMES", "row", "rows", "fmi_bounds", "c_header"]
+           "MAX_DELAY_STEPS", "MAX_MASS_POINTS", "ARM_NAMES", "row", "rows", "fmi_bounds", "c_header"]
 
 POSITIVE, NONNEGATIVE, FINITE, INTEGER = "> 0", ">= 0", "finite", "integer"
 
 MAX_SUBSTEPS = 1000  # Runge-Kutta steps per macro step: more only costs time (1 -> 2 moves the paper run 2.6e-14 m)
 MAX_P = 5  # integrators per axis the controller's estimator supports (K_0..K_5)
 MAX_DELAY_STEPS = 4  # the largest host delay the controller can be told (the design tools judge stability)
+MAX_MASS_POINTS = 8  # breakpoints of the Plant's table mass law (m_t0..m_t7, m_m0..m_m7)
 
 # component, name, rule, low and high (an INTEGER's bounds; None: unbounded), also: the rule in
 # plant/validation.py that ties it to other parameters ("" if the single-value rule is all)
@@ -50,6 +51,15 @@ RANGES = (
     Range("Plant", "m_final", POSITIVE),
     Range("Plant", "m_delta", FINITE, also="> -m_final (ExponentialMass: the mass stays positive)"),
     Range("Plant", "m_tau", POSITIVE),
+    Range("Plant", "m_law", INTEGER, 0, 2, also="0 exponential, 1 square wave, 2 table (parameters.MASS_LAWS)"),
+    Range("Plant", "m_a", POSITIVE),
+    Range("Plant", "m_b", POSITIVE),
+    Range("Plant", "m_period", POSITIVE),
+    Range("Plant", "m_start", FINITE),
+    Range("Plant", "m_points", INTEGER, 1, MAX_MASS_POINTS),
+    *[Range("Plant", f"m_t{k}", NONNEGATIVE, also="mass_law_of: the m_points times strictly increasing")
+      for k in range(MAX_MASS_POINTS)],
+    *[Range("Plant", f"m_m{k}", POSITIVE) for k in range(MAX_MASS_POINTS)],
     Range("Plant", "substeps", INTEGER, 1, MAX_SUBSTEPS),
     Range("Human", "K", POSITIVE),
     Range("Human", "T_z", NONNEGATIVE),
@@ -73,6 +83,7 @@ RANGES = (
     Range("Controller", "mode", INTEGER, 0, 1, also="0 (compensation only) or 1 (estimate/scale)"),
     Range("Controller", "delay_steps", INTEGER, 0, MAX_DELAY_STEPS, also="< T0 / h (the window keeps samples)"),
     Range("Controller", "F_H_max", POSITIVE),
+    Range("Controller", "first_sample", INTEGER, 0, 1, also="0 skip (-K_0 eta only), 1 stale (also -K_1 x'')"),
 )
 
 _BY_NAME = {(r.component, r.name): r for r in RANGES}
@@ -111,5 +122,5 @@ def c_header():
             lines.append(f"#define {macro}_MIN {r.low}")
             lines.append(f"#define {macro}_MAX {r.high}")
     lines += ["", f"#define CM_MAX_SUBSTEPS {MAX_SUBSTEPS}", f"#define CM_MAX_P {MAX_P}",
-              f"#define CM_MAX_DELAY_STEPS {MAX_DELAY_STEPS}", "", "#endif", ""]
+              f"#define CM_MAX_DELAY_STEPS {MAX_DELAY_STEPS}", f"#define CM_MAX_MASS_POINTS {MAX_MASS_POINTS}", "", "#endif", ""]
     return "\n".join(lines)

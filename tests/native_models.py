@@ -21,7 +21,7 @@ from pathlib import Path
 import comanip.controller
 import comanip.plant
 from comanip.controller.parameters import CONTROLLER_PARAMETERS, MAX_P
-from comanip.plant.parameters import HUMAN_PARAMETERS, PLANT_PARAMETERS, merged
+from comanip.plant.parameters import HUMAN_PARAMETERS, MAX_MASS_POINTS, PLANT_PARAMETERS, merged
 
 from tests.optional import c_compiler
 
@@ -65,15 +65,20 @@ class Message(ctypes.Structure):
     _fields_ = [("text", ctypes.c_char * 1024)]
 
 
+MASS_POINTS = MAX_MASS_POINTS  # CM_MAX_MASS_POINTS
+MASS_LAW_FIELDS = ([("m_law", I)] + [(name, D) for name in ("m_a", "m_b", "m_period", "m_start")] + [("m_points", I)]
+                   + [("m_t", D * MASS_POINTS), ("m_m", D * MASS_POINTS)])
+
+
 class PlantParams(ctypes.Structure):
-    _fields_ = [(name, D) for name in ("l1", "l2", "m1", "m2", "J1", "J2", "q1_0", "q2_0", "m_final", "m_delta",
-                                       "m_tau")] + [("substeps", I)]
+    _fields_ = ([(name, D) for name in ("l1", "l2", "m1", "m2", "J1", "J2", "q1_0", "q2_0", "m_final", "m_delta",
+                                        "m_tau")] + MASS_LAW_FIELDS + [("substeps", I)])
 
 
 class ArmPlantState(ctypes.Structure):
     _fields_ = ([(name, D) for name in ("l1", "l2", "m11", "m22", "k", "l11", "l22", "l12", "m_final", "m_delta",
                                         "m_tau")]
-                + [("substeps", I)]
+                + MASS_LAW_FIELDS + [("substeps", I)]
                 + [(name, D) for name in ("q1_0", "q2_0", "dq1_0", "dq2_0", "th1", "th2", "dth1", "dth2", "s1", "c1",
                                           "s2", "c2", "x", "y", "vx", "vy")]
                 + [("known", I)]
@@ -93,7 +98,7 @@ class HumanState(ctypes.Structure):
 class ControllerParams(ctypes.Structure):
     _fields_ = ([(name, D) for name in ("l1", "l2", "m1", "m2", "J1", "J2")] + [("p", I), ("K", D * 6)]
                 + [(name, D) for name in ("T", "T0", "Phi", "M_min", "M_max", "h")]
-                + [("mode", I), ("delay_steps", I), ("F_H_max", D)])
+                + [("mode", I), ("delay_steps", I), ("F_H_max", D), ("first_sample", I)])
 
 
 class ControllerState(ctypes.Structure):
@@ -103,7 +108,7 @@ class ControllerState(ctypes.Structure):
                 + [(name, D) for name in ("M_min", "psi", "f_bound", "tau_bound")]
                 + [("p", I), ("gains", D * 6), ("est_h", D), ("eta_x", D * 5), ("eta_y", D * 5)]
                 + [("has_prev", I), ("prev_dq1", D), ("prev_dq2", D), ("hold_x", D), ("hold_y", D)]
-                + [("n_sent", I), ("sent_x", D * 5), ("sent_y", D * 5)])
+                + [("n_sent", I), ("sent_x", D * 5), ("sent_y", D * 5), ("stale", I)])
 
 
 _STRUCTS = (PlantParams, ArmPlantState, HumanParams, HumanState, ControllerParams, ControllerState, Message)
@@ -212,7 +217,9 @@ class NativePlant:
         v = merged(PLANT_PARAMETERS, values or {}, "Plant")
         self.lib = lib
         self.c = ArmPlantState()
-        params = PlantParams(**{name: v[name] for name, _ in PlantParams._fields_})
+        params = PlantParams(**{name: v[name] for name, _ in PlantParams._fields_ if name not in ("m_t", "m_m")})
+        for k in range(MASS_POINTS):
+            params.m_t[k], params.m_m[k] = v[f"m_t{k}"], v[f"m_m{k}"]
         why = Message()
         _check(lib.cm_arm_plant_init(ctypes.byref(self.c), ctypes.byref(params), ctypes.byref(why)), why)
 
@@ -344,10 +351,10 @@ class NativeController:
     @property
     def constants(self):
         """EstimateScaleController.constants: l1, l2, M11, M22, k, h, t_start, baseline, N_T, N_T0, D^, M_min, K_0,
-        K_1 (p = 1; else None), Psi, the estimate's and the torque's bounds."""
+        K_1 (p = 1; else None), Psi, the estimate's and the torque's bounds, first_sample stale."""
         c = self.c
         return (c.l1, c.l2, c.m11, c.m22, c.k, c.h, c.t_start, bool(c.baseline), int(c.n_T), int(c.n_T0), c.D,
-                c.M_min, c.gains[0], c.gains[1] if c.p == 1 else None, c.psi, c.f_bound, c.tau_bound)
+                c.M_min, c.gains[0], c.gains[1] if c.p == 1 else None, c.psi, c.f_bound, c.tau_bound, bool(c.stale))
 
     @property
     def eta(self):
