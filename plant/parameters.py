@@ -8,11 +8,11 @@ Each entry: name -> (default, unit, description).
 
 import math
 
+from . import ranges
 from .arm import ArmParams
 from .human import HumanOperator, HumanParams
 from .integrator import ArmPlant
 from .mass_laws import ExponentialMass, PiecewiseLinearMass, SquareWaveMass
-from . import ranges
 from .ranges import MAX_SUBSTEPS, fmi_bounds
 from .time_grid import MACRO_STEP
 from .validation import ParameterError, require

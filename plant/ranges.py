@@ -122,5 +122,6 @@ def c_header():
             lines.append(f"#define {macro}_MIN {r.low}")
             lines.append(f"#define {macro}_MAX {r.high}")
     lines += ["", f"#define CM_MAX_SUBSTEPS {MAX_SUBSTEPS}", f"#define CM_MAX_P {MAX_P}",
-              f"#define CM_MAX_DELAY_STEPS {MAX_DELAY_STEPS}", f"#define CM_MAX_MASS_POINTS {MAX_MASS_POINTS}", "", "#endif", ""]
+              f"#define CM_MAX_DELAY_STEPS {MAX_DELAY_STEPS}", f"#define CM_MAX_MASS_POINTS {MAX_MASS_POINTS}", "",
+              "#endif", ""]
     return "\n".join(lines)
