@@ -8,6 +8,8 @@
     comanip design cycle      [--T T] [--T0 T0] [--Phi PHI] [--settling S] [--step H] [--json]
     comanip design floquet    [--mass M | --mass-range MLO MHI] [--delay-steps D] [--compensation N]
                               [--model-error S] [--pose target|initial|Q1,Q2] [--set C.p=V].. [--grid N] [--json]
+    comanip design certify    --mass-range MLO MHI [--human-gain-range K1 K2] [--delay-steps D] [--compensation N]
+                              [--model-error S] [--pose ..] [--set C.p=V].. [--grid N] [--gain-grid N] [--json]
 
 ``sample`` covers the estimation loop alone (pure load, the estimator and the host delay); ``floquet``
 the complete sampled closed loop over one cycle T (arm linearised at a pose, constant load, human,
@@ -426,6 +428,94 @@ def _cmd_floquet(args):
     return status
 
 
+def _certify_text(c):
+    """``comanip design certify``'s answer, one line per number."""
+    box = f"m in [{c.mass_range_kg[0]:g}, {c.mass_range_kg[1]:g}] kg"
+    if c.human_gain_range:
+        box += f", Human.K in [{c.human_gain_range[0]:g}, {c.human_gain_range[1]:g}] N/m"
+    lines = [f"time-varying load certificate: {box}, any change from one cycle (T = {c.T_s:g} s) to the next",
+             f"  host delay D = {c.delay_steps}, compensation D^ = {c.compensation}, model error s = "
+             f"{c.model_error:g}, linearised at the pose ({c.pose_rad[0]:.4f}, {c.pose_rad[1]:.4f}) rad",
+             f"  LMI grid {len(c.grid_masses_kg)} masses x {len(c.grid_gains)} gains, check grid x{c.check_refine}; "
+             f"largest constant-load spectral radius {c.spectral_radius_max:.6f}",
+             f"  verdict: {c.verdict.upper() if not c.certified else 'CERTIFIED'}"]
+    if c.rho_grid is not None:
+        lines.append(f"  common P: max ||Phi_T||_P = {c.rho_grid:.6f} on the grid, {c.rho_check:.6f} on the check "
+                     f"grid, Lipschitz bound {c.rho_bound:.6f} over the box (L_m = {_g(c.lipschitz_mass)} 1/kg"
+                     + (f", L_K = {_g(c.lipschitz_gain)} m/N" if c.human_gain_range else "") + ")")
+        lines.append(f"  V = x^T P x falls by at least {_g(c.rho_bound if c.certified else c.rho_check)}^2 per cycle; "
+                     f"cond(P) = {c.kappa:.3g}")
+    if c.reason:
+        lines.append(f"  reason: {c.reason}")
+    for name, r in (("upper end lowered", c.sub_range_upper), ("lower end raised", c.sub_range_lower)):
+        if c.sub_range_tolerance_kg is not None:
+            text = "none" if r is None else f"[{r[0]:.3f}, {r[1]:.3f}] kg"
+            lines.append(f"  largest certified sub-range, {name}: {text} (to {c.sub_range_tolerance_kg:g} kg)")
+    if c.dwell_time_searched_to is not None:
+        text = (f"none up to {c.dwell_time_searched_to} cycles" if c.dwell_time_cycles is None else
+                f"{c.dwell_time_cycles} cycles ({c.dwell_time_cycles * c.T_s * 1e3:g} ms) between changes")
+        lines.append(f"  smallest certified dwell time: {text}")
+    if c.worst_switching:
+        w = c.worst_switching
+        seq = " ".join(f"{p['mass_kg']:g}" + ("" if p["human_K"] is None else f"/{p['human_K']:g}")
+                       for p in w["sequence"])
+        lines.append(f"  worst periodic switching found ({w['sequences_searched']} searched): [{seq}] repeated, "
+                     f"growth {w['growth_per_cycle']:.6f} per cycle -- "
+                     + ("it GROWS: no certificate exists" if w["grows"] else "none found that grows"))
+    lines.append(f"  claims: {c.claims}")
+    lines.append(f"  {c.monodromies} monodromies, {c.seconds:.1f} s")
+    return "\n".join(lines)
+
+
+def _cmd_certify(args):
+    from comanip.controller.design.certify import certify
+    from comanip.controller.design.floquet import LoopSpec
+    from comanip.controller.design.lmi import SolverFailed
+
+    lo, hi = args.mass_range
+    if not 0 < lo < hi:
+        raise UserError(f"--mass-range {lo:g} {hi:g}: expected 0 < MLO < MHI [kg]")
+    gains = args.human_gain_range
+    if gains is not None and not 0 < gains[0] <= gains[1]:
+        raise UserError(f"--human-gain-range {gains[0]:g} {gains[1]:g}: expected 0 < K1 <= K2 [N/m]")
+    if args.delay_steps < 0 or (args.compensation is not None and args.compensation < 0):
+        raise UserError("--delay-steps and --compensation: integers >= 0 [macro steps]")
+    if not args.model_error > 0:
+        raise UserError(f"--model-error {args.model_error:g}: must be > 0 (the controller's arm = s x the plant's)")
+    if args.grid < 2 or args.gain_grid < 2 or args.refine < 1:
+        raise UserError("--grid and --gain-grid: at least 2 points (the vertices); --refine: at least 1")
+    params = _floquet_settings(args)
+    if gains is not None and "Human.K" in params:
+        raise UserError("--set Human.K and --human-gain-range: give the human's gain once")
+    D_hat = args.delay_steps if args.compensation is None else args.compensation
+    spec = LoopSpec(m=lo, D=args.delay_steps, D_hat=D_hat, s=args.model_error, pose=args.pose, parameters=params)
+    try:
+        c = certify(spec, (lo, hi), gains, n_mass=args.grid, n_gain=args.gain_grid, refine=args.refine,
+                    sub_ranges=not args.no_search, dwell=not args.no_search, dwell_max=args.dwell_max,
+                    switching_length=args.switching_length, tol=args.tol, eps=args.eps)
+    except SolverFailed as exc:
+        return _solver_failed(args, exc)
+    except KeyError as exc:  # split_parameters: an unknown name
+        raise UserError(f"--set: {exc.args[0]}") from None
+    except ArithmeticError as exc:  # the loop leaves its bounds at once: the range given is at fault
+        from comanip.plant.errors import Error
+
+        if not isinstance(exc, Error):
+            raise
+        raise UserError(f"--mass-range {lo:g} {hi:g}: the loop cannot be linearised there ({exc})") from None
+    except ValueError as exc:  # a pose out of reach (a ParameterError names itself)
+        from comanip.plant.validation import ParameterError
+
+        if isinstance(exc, ParameterError):
+            raise
+        raise UserError(f"--pose: {exc}") from None
+    if args.json:
+        _emit_json(c.to_dict())
+    else:
+        print(_certify_text(c))
+    return 0 if c.certified else 1
+
+
 def _cmd_cycle(args):
     from comanip.controller.design import cycle_check
 
@@ -525,6 +615,33 @@ def add_parser(subparsers, name, help_text):
     f.add_argument("--eps", type=float, default=1e-3, help="the perturbation, in scaled units (~N; default 1e-3)")
     out(f)
     f.set_defaults(func=_cmd_floquet)
+
+    v = sub.add_parser("certify", help="one quadratic Lyapunov function for every cycle-wise sequence of loads "
+                                       "(and human gains) in a range: LMIs over the one-cycle monodromies",
+                       description="Whether one quadratic Lyapunov function certifies every sequence of masses (and "
+                                   "human gains) that change from one control cycle to the next within the ranges "
+                                   "(the loop linearised at a pose); if not, the largest certified sub-ranges, the "
+                                   "smallest certified dwell time and the worst periodic switching found.")
+    v.add_argument("--mass-range", nargs=2, type=float, required=True, metavar=("MLO", "MHI"), help="load range [kg]")
+    v.add_argument("--human-gain-range", nargs=2, type=float, default=None, metavar=("K1", "K2"),
+                   help="Human.K range [N/m] (default: Human.K fixed, 500 unless --set)")
+    v.add_argument("--delay-steps", type=int, default=0, metavar="D", help="the host's delay in macro steps (0)")
+    v.add_argument("--compensation", type=int, default=None, metavar="N", help="Controller.delay_steps (default: D)")
+    v.add_argument("--model-error", type=float, default=1.0, metavar="S", help="the controller's arm = S x the plant's")
+    v.add_argument("--pose", type=_pose_arg, default="target", metavar="target|initial|Q1,Q2",
+                   help="the pose to linearise at (default: the paper's final pose)")
+    v.add_argument("--set", action="append", default=[], metavar="C.p=V", help="any other parameter, repeatable")
+    v.add_argument("--grid", type=int, default=11, metavar="N", help="masses on the LMI grid, ends included (11)")
+    v.add_argument("--gain-grid", type=int, default=3, metavar="N", help="human gains on the LMI grid (3)")
+    v.add_argument("--refine", type=int, default=2, metavar="R", help="the check grid is R times denser (2)")
+    v.add_argument("--tol", type=float, default=0.25, metavar="KG", help="sub-range bisection tolerance [kg] (0.25)")
+    v.add_argument("--dwell-max", type=int, default=256, metavar="C", help="dwell-time search limit [cycles] (256)")
+    v.add_argument("--switching-length", type=int, default=10, metavar="L",
+                   help="periodic switching search: every sequence of the vertices up to L cycles (10)")
+    v.add_argument("--no-search", action="store_true", help="no sub-range or dwell-time search when not certified")
+    v.add_argument("--eps", type=float, default=1e-3, help="floquet's perturbation, scaled units (1e-3)")
+    out(v)
+    v.set_defaults(func=_cmd_certify)
 
     c = sub.add_parser("cycle", help="check T and T0 (human bandwidth, vibration, settling) and compute Psi")
     c.add_argument("--T", type=float, default=0.01, help="cycle period [s] (default 0.01)")

@@ -1,0 +1,162 @@
+"""Cycle-wise switching of the load (and the human's gain): the linearised switched loop and its simulation.
+
+With the load m_c [kg] (and the human's gain K_c [N/m]) constant over cycle c and free to change
+from one cycle to the next, the sampled closed loop linearised at a pose at rest is the switched
+linear system
+
+    x_{c+1} = Phi_T(m_c, K_c) x_c                                    (x at phase 0 of each cycle)
+
+with Phi_T the one-cycle monodromy of :mod:`.floquet` (live states, scaled coordinates).  The
+equilibrium (at rest at the pose, zero force) is the same for every m and K, so this is the exact
+first-order model of the switching loop (the state layout does not depend on m or K either).
+
+* :func:`worst_periodic_switching` -- searches periodic switching sequences over given matrices
+  for the largest growth rate per cycle rho(Phi_{i_L} ... Phi_{i_1})^(1/L): above 1, that sequence
+  repeated makes the linearised loop grow (a lower bound of the joint spectral radius);
+* :func:`simulate_switching` -- runs that sequence in the project's own NONLINEAR step functions
+  (:class:`.floquet.CycleLoop`, the in-process closed loop's body), from the equilibrium plus a small
+  perturbation, and returns the size of the state at the start of every cycle.
+
+Units: m [kg], K [N/m], the state in floquet's scaled units (~N of force-equivalent effect).
+"""
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...plant.parameters import make_human
+from ..parameters import split_parameters
+from .floquet import CycleLoop, LoopSpec
+
+__all__ = ["Switching", "worst_periodic_switching", "simulate_switching", "CycleSequenceMass"]
+
+
+@dataclass
+class Switching:
+    """A periodic switching sequence: ``points`` [(m [kg], K [N/m] or None)] one per cycle, repeated.
+
+    growth_per_cycle: rho(product)^(1/period) (> 1: the linearised loop grows along it);
+    searched: how many sequences were tried; max_length: the longest period tried [cycles].
+    """
+
+    points: list
+    growth_per_cycle: float
+    searched: int
+    max_length: int
+    square_waves_to: int
+
+    @property
+    def period(self):
+        return len(self.points)
+
+    @property
+    def grows(self):
+        return self.growth_per_cycle > 1.0
+
+    def to_dict(self):
+        return {"sequence": [{"mass_kg": m, "human_K": k} for m, k in self.points], "period_cycles": self.period,
+                "growth_per_cycle": self.growth_per_cycle, "grows": self.grows, "sequences_searched": self.searched,
+                "all_sequences_up_to_cycles": self.max_length, "square_waves_up_to_cycles": self.square_waves_to}
+
+
+def _radius(M):
+    return float(np.abs(np.linalg.eigvals(M)).max())
+
+
+def worst_periodic_switching(matrices, points, max_length=10, square_waves_to=40):
+    """The periodic sequence over ``matrices`` (one per point of ``points``) with the largest growth per cycle.
+
+    Tried: every sequence of length 1 .. max_length (up to rotation: its first index is its smallest),
+    and for every pair of points the square waves a cycles at one, b at the other, a, b <= square_waves_to.
+    Returns a :class:`Switching`.
+    """
+    n = len(matrices)
+    best, best_seq, count = -1.0, None, 0
+
+    def consider(seq, product):
+        nonlocal best, best_seq, count
+        count += 1
+        g = _radius(product) ** (1.0 / len(seq))
+        if g > best:
+            best, best_seq = g, tuple(seq)
+
+    for length in range(1, int(max_length) + 1):
+        for seq in itertools.product(range(n), repeat=length):
+            if seq[0] != min(seq) or (length > 1 and len(set(seq)) == 1):
+                continue
+            P = matrices[seq[0]]
+            for i in seq[1:]:
+                P = matrices[i] @ P
+            consider(seq, P)
+    for i, j in itertools.combinations(range(n), 2):
+        powers_i = [np.eye(len(matrices[i]))]
+        powers_j = [np.eye(len(matrices[j]))]
+        for _ in range(int(square_waves_to)):
+            powers_i.append(matrices[i] @ powers_i[-1])
+            powers_j.append(matrices[j] @ powers_j[-1])
+        for a in range(1, int(square_waves_to) + 1):
+            for b in range(1, int(square_waves_to) + 1):
+                if a + b > max_length:
+                    consider((i,) * a + (j,) * b, powers_j[b] @ powers_i[a])
+    return Switching([points[i] for i in best_seq], best, count, int(max_length), int(square_waves_to))
+
+
+class CycleSequenceMass:
+    """m(t) [kg]: masses[c mod len(masses)] over cycle c = floor(t / T) (a cycle's end stage: that cycle's)."""
+
+    def __init__(self, masses, T):
+        self.masses, self.T = [float(m) for m in masses], float(T)
+
+    def __call__(self, t):
+        c = int(t / self.T * (1.0 - 1e-12))  # the step ending at (c + 1) T is still cycle c's
+        return self.masses[c % len(self.masses)]
+
+    def bounds(self):
+        return min(self.masses), max(self.masses)
+
+
+def simulate_switching(spec, points, cycles, perturbation=1e-2, direction=None):
+    """The nonlinear loop of ``spec`` under the periodic ``points`` [(m, K or None)], one per cycle.
+
+    Starts at the equilibrium x* plus ``perturbation`` (scaled units, ~N) along ``direction`` (a vector
+    of the full scaled state, floquet's layout; default: every state equally).  At each cycle's start
+    the plant's mass law becomes that cycle's constant mass and, if K is given, the human is rebuilt
+    with that gain (its lag state and move origin kept).  Returns (the per-cycle norms of x - x*
+    in scaled units, a list of ``cycles`` + 1 floats; the exception that ended the run, or None).
+    """
+    loop = CycleLoop(spec)
+    x_star = loop.get_state()
+    S = loop.scales()
+    human_values = split_parameters(spec.flat_parameters())["Human"]
+    d = np.ones(len(S)) if direction is None else np.asarray(direction, dtype=float)
+    loop.set_state(x_star + perturbation * d / np.linalg.norm(d) * S)
+    norms = [float(np.linalg.norm((loop.get_state() - x_star) / S))]
+    for c in range(int(cycles)):
+        m, K = points[c % len(points)]
+        loop.plant.mass_law = loop.plant.mass_function = _constant(m)
+        loop.plant.set_state(*loop.plant.state)  # forgets the last stage's mass terms
+        if K is not None and K != loop.human.params.K:
+            old = loop.human
+            loop.human = make_human(human_values | {"K": K}, h=loop.h)
+            loop.human.zx, loop.human.zy, loop.human.origin = old.zx, old.zy, old.origin
+        try:
+            for k in range(c * loop.n_T, (c + 1) * loop.n_T):
+                loop.step(k)
+        except ArithmeticError as exc:  # ControllerFault, PlantDiverged: the run left its bounds
+            return norms, exc
+        norms.append(float(np.linalg.norm((loop.get_state() - x_star) / S)))
+    return norms, None
+
+
+def _constant(m):
+    m = float(m)
+    return lambda t: m
+
+
+def with_point(spec, m, K=None):
+    """``spec`` at the load m [kg] and, if given, the human's gain K [N/m]."""
+    params = dict(spec.parameters)
+    if K is not None:
+        params["Human.K"] = float(K)
+    return LoopSpec(m=float(m), D=spec.D, D_hat=spec.D_hat, s=spec.s, pose=spec.pose, h=spec.h, parameters=params)
