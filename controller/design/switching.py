@@ -122,8 +122,9 @@ def simulate_switching(spec, points, cycles, perturbation=1e-2, direction=None):
     Starts at the equilibrium x* plus ``perturbation`` (scaled units, ~N) along ``direction`` (a vector
     of the full scaled state, floquet's layout; default: every state equally).  At each cycle's start
     the plant's mass law becomes that cycle's constant mass and, if K is given, the human is rebuilt
-    with that gain (its lag state and move origin kept).  Returns (the per-cycle norms of x - x*
-    in scaled units, a list of ``cycles`` + 1 floats; the exception that ended the run, or None).
+    with that gain (its lag state and move origin kept).  Returns (the deviations (x - x*)/S at the start of
+    every cycle, scaled units, an array of ``cycles`` + 1 rows in floquet's layout; the exception that ended
+    the run early, or None).
     """
     loop = CycleLoop(spec)
     x_star = loop.get_state()
@@ -131,7 +132,7 @@ def simulate_switching(spec, points, cycles, perturbation=1e-2, direction=None):
     human_values = split_parameters(spec.flat_parameters())["Human"]
     d = np.ones(len(S)) if direction is None else np.asarray(direction, dtype=float)
     loop.set_state(x_star + perturbation * d / np.linalg.norm(d) * S)
-    norms = [float(np.linalg.norm((loop.get_state() - x_star) / S))]
+    rows = [(loop.get_state() - x_star) / S]
     for c in range(int(cycles)):
         m, K = points[c % len(points)]
         loop.plant.mass_law = loop.plant.mass_function = _constant(m)
@@ -144,9 +145,9 @@ def simulate_switching(spec, points, cycles, perturbation=1e-2, direction=None):
             for k in range(c * loop.n_T, (c + 1) * loop.n_T):
                 loop.step(k)
         except ArithmeticError as exc:  # ControllerFault, PlantDiverged: the run left its bounds
-            return norms, exc
-        norms.append(float(np.linalg.norm((loop.get_state() - x_star) / S)))
-    return norms, None
+            return np.array(rows), exc
+        rows.append((loop.get_state() - x_star) / S)
+    return np.array(rows), None
 
 
 def _constant(m):
