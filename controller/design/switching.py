@@ -64,42 +64,43 @@ def _radius(M):
     return float(np.abs(np.linalg.eigvals(M)).max())
 
 
-def worst_periodic_switching(matrices, points, max_length=10, square_waves_to=40):
+def worst_periodic_switching(matrices, points, max_length=10, square_waves_to=40, budget=20000):
     """The periodic sequence over ``matrices`` (one per point of ``points``) with the largest growth per cycle.
 
-    Tried: every sequence of length 1 .. max_length (up to rotation: its first index is its smallest),
-    and for every pair of points the square waves a cycles at one, b at the other, a, b <= square_waves_to.
-    Returns a :class:`Switching`.
+    Tried: every sequence of length 1 .. L, L the largest <= max_length whose n^L products fit in ``budget``
+    (n = len(matrices): 2 points reach 10 cycles, 4 points 7), and for every pair of points the square waves
+    a cycles at one, b at the other, a, b <= square_waves_to.  Returns a :class:`Switching`.
     """
-    n = len(matrices)
-    best, best_seq, count = -1.0, None, 0
-
-    def consider(seq, product):
-        nonlocal best, best_seq, count
-        count += 1
-        g = _radius(product) ** (1.0 / len(seq))
-        if g > best:
-            best, best_seq = g, tuple(seq)
-
+    mats = np.asarray(matrices, dtype=float)
+    n = len(mats)
+    best, best_seq, count, reached = -1.0, None, 0, 0
+    products, seqs = mats.copy(), [(i,) for i in range(n)]
     for length in range(1, int(max_length) + 1):
-        for seq in itertools.product(range(n), repeat=length):
-            if seq[0] != min(seq) or (length > 1 and len(set(seq)) == 1):
-                continue
-            P = matrices[seq[0]]
-            for i in seq[1:]:
-                P = matrices[i] @ P
-            consider(seq, P)
+        if length > 1:
+            if len(seqs) * n > budget:
+                break
+            # [j, q] = (M_{q_L} ... M_{q_1}) M_j: the cycle at point j first, then the sequence q
+            products = np.einsum("qab,jbc->jqac", products, mats).reshape(-1, *mats.shape[1:])
+            seqs = [(j,) + q for j in range(n) for q in seqs]  # in the order the cycles run
+        g = np.abs(np.linalg.eigvals(products)).max(axis=1) ** (1.0 / length)
+        count += len(seqs)
+        reached = length
+        k = int(np.argmax(g))
+        if g[k] > best:
+            best, best_seq = float(g[k]), seqs[k]
     for i, j in itertools.combinations(range(n), 2):
-        powers_i = [np.eye(len(matrices[i]))]
-        powers_j = [np.eye(len(matrices[j]))]
+        Pi, Pj = [np.eye(mats.shape[1])], [np.eye(mats.shape[1])]
         for _ in range(int(square_waves_to)):
-            powers_i.append(matrices[i] @ powers_i[-1])
-            powers_j.append(matrices[j] @ powers_j[-1])
+            Pi.append(mats[i] @ Pi[-1])
+            Pj.append(mats[j] @ Pj[-1])
         for a in range(1, int(square_waves_to) + 1):
             for b in range(1, int(square_waves_to) + 1):
-                if a + b > max_length:
-                    consider((i,) * a + (j,) * b, powers_j[b] @ powers_i[a])
-    return Switching([points[i] for i in best_seq], best, count, int(max_length), int(square_waves_to))
+                if a + b > reached:
+                    count += 1
+                    g = _radius(Pj[b] @ Pi[a]) ** (1.0 / (a + b))
+                    if g > best:
+                        best, best_seq = g, (i,) * a + (j,) * b
+    return Switching([points[i] for i in best_seq], best, count, reached, int(square_waves_to))
 
 
 class CycleSequenceMass:
