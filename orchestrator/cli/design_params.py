@@ -121,10 +121,10 @@ def sample_point(args, params):
 def certify_point(args, params):
     """(h [s], D_hat) of ``design certify`` from its options and ``params`` (updated with h, D_hat).
 
-    Refused: the load's law (Plant.m_final, m_delta, m_tau: the mass range is the load), Human.K beside a
-    --human-gain-range, and what ``floquet_point`` refuses for h and the compensation.
+    Refused: the load's law (every Plant.m_*: m_law, m_final, m_a, ...; the mass range is the load), Human.K
+    beside a --human-gain-range, and what ``floquet_point`` refuses for h and the compensation.
     """
-    law = sorted(k for k in params if k in ("Plant.m_final", "Plant.m_delta", "Plant.m_tau"))
+    law = sorted(k for k in params if k.startswith("Plant.m_"))  # m_law and every law's parameters
     if law:
         raise UserError(f"{law[0]}: the load is --mass-range's (any sequence of cycle-wise masses in it); "
                         "leave the mass law unset")
