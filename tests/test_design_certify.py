@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 from comanip.controller.design.certify import certify, common_lyapunov, dwell_time, p_norm
-from comanip.controller.design.floquet import CycleLoop, LoopSpec
+from comanip.controller.design.floquet import CycleLoop, LoopSpec, monodromy
 from comanip.controller.design.switching import CycleSequenceMass, simulate_switching, worst_periodic_switching
 from comanip.orchestrator.cli import main
 from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
@@ -149,3 +149,29 @@ def test_design_certify_answers_in_json_and_by_exit_status(capsys):
     assert main(["design", "certify", "--mass-range", "10", "20", "--set", "Plant.m_final=20"]) == 2
     err = capsys.readouterr().err
     assert "Plant.m_final" in err and len(err.strip().splitlines()) == 1
+
+
+def _cosimulated_class(law, stop_time=2.0):
+    """The sweep's class of the paper scenario co-simulated (the Plant, Human and Controller FMUs) with ``law``."""
+    from comanip.orchestrator.errors import DIVERGED, SimulationError
+
+    import comanip
+
+    try:
+        outcome = comanip.simulate(parameters=law, stop_time=stop_time)
+    except SimulationError as exc:  # a fault of the loop (the controller's bound) stops the run
+        assert exc.kind == DIVERGED, exc
+        return "diverged"
+    return point_class("ok", outcome.metrics["es"])
+
+
+def test_the_co_simulation_with_the_plants_square_wave_agrees():
+    start = {"Plant.m_law": 1, "Plant.m_start": 0.5e-4}  # the switches half a step off the sample times
+    # certified [20, 21] kg: the square wave that switches every cycle, and 10x the paper's exponential
+    assert _cosimulated_class(start | {"Plant.m_a": 20.0, "Plant.m_b": 21.0, "Plant.m_period": 2 * T}) == STABLE
+    assert _cosimulated_class({"Plant.m_final": 20.0, "Plant.m_delta": 1.0, "Plant.m_tau": 0.2}) == STABLE
+    # [10, 50] kg is not: 5 cycles at each end grows in the linearisation, and the co-simulated loop leaves stable
+    A, B = (monodromy(LoopSpec(m=m)).live_matrix for m in (10.0, 50.0))
+    product = np.linalg.matrix_power(B, 5) @ np.linalg.matrix_power(A, 5)
+    assert np.abs(np.linalg.eigvals(product)).max() ** (1 / 10) > 1.02
+    assert _cosimulated_class(start | {"Plant.m_a": 10.0, "Plant.m_b": 50.0, "Plant.m_period": 10 * T}) != STABLE

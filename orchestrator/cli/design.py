@@ -489,7 +489,8 @@ def _cmd_certify(args):
                     parameters=params)
     try:
         c = certify(spec, (lo, hi), gains, n_mass=args.grid, n_gain=args.gain_grid, refine=args.refine,
-                    sub_ranges=not args.no_search, dwell=not args.no_search, dwell_max=args.dwell_max,
+                    sub_ranges=not (args.no_search or args.no_sub_ranges), dwell=not args.no_search,
+                    dwell_max=args.dwell_max,
                     switching_length=args.switching_length, tol=args.tol, eps=args.eps)
     except SolverFailed as exc:
         return _solver_failed(args, exc)
@@ -649,6 +650,8 @@ def add_parser(subparsers, name, help_text):
     v.add_argument("--switching-length", type=int, default=10, metavar="L",
                    help="periodic switching search: every sequence of the vertices up to L cycles (10)")
     v.add_argument("--no-search", action="store_true", help="no sub-range or dwell-time search when not certified")
+    v.add_argument("--no-sub-ranges", action="store_true", help="no sub-range search (the costly part) when not "
+                   "certified")
     v.add_argument("--eps", type=float, default=1e-3, help="floquet's perturbation, scaled units (1e-3)")
     out(v)
     v.set_defaults(func=_cmd_certify)
