@@ -113,6 +113,7 @@ def test_an_uncertified_range_shows_a_switching_that_grows_in_the_nonlinear_loop
     assert fault is None and n[-1] < 0.2 * n[2 * tau]
 
 
+@pytest.mark.slow
 def test_the_largest_certified_sub_ranges_are_certified_and_end_inside():
     spec = LoopSpec(m=20.0)
     c = certify(spec, (20.0, 30.0), n_mass=3, dwell=False, tol=1.0)
@@ -165,6 +166,7 @@ def _cosimulated_class(law, stop_time=2.0):
     return point_class("ok", outcome.metrics["es"])
 
 
+@pytest.mark.slow
 def test_the_co_simulation_with_the_plants_square_wave_agrees():
     start = {"Plant.m_law": 1, "Plant.m_start": 0.5e-4}  # the switches half a step off the sample times
     # certified [20, 21] kg: the square wave that switches every cycle, and 10x the paper's exponential
