@@ -172,6 +172,10 @@ def test_the_co_simulation_with_the_plants_square_wave_agrees():
     # certified [20, 21] kg: the square wave that switches every cycle, and 10x the paper's exponential
     assert _cosimulated_class(start | {"Plant.m_a": 20.0, "Plant.m_b": 21.0, "Plant.m_period": 2 * T}) == STABLE
     assert _cosimulated_class({"Plant.m_final": 20.0, "Plant.m_delta": 1.0, "Plant.m_tau": 0.2}) == STABLE
+    table = {"Plant.m_law": 2, "Plant.m_points": 8}  # random masses every 0.25 s, linear in between
+    for k, m in enumerate(np.random.default_rng(6).uniform(20.0, 21.0, 8)):
+        table |= {f"Plant.m_t{k}": 0.25 * k, f"Plant.m_m{k}": float(m)}
+    assert _cosimulated_class(table) == STABLE
     # [10, 50] kg is not: 5 cycles at each end grows in the linearisation, and the co-simulated loop leaves stable
     A, B = (monodromy(LoopSpec(m=m)).live_matrix for m in (10.0, 50.0))
     product = np.linalg.matrix_power(B, 5) @ np.linalg.matrix_power(A, 5)
