@@ -117,11 +117,11 @@ def test_an_uncertified_range_shows_a_switching_that_grows_in_the_nonlinear_loop
 def test_the_largest_certified_sub_ranges_are_certified_and_end_inside():
     spec = LoopSpec(m=20.0)
     c = certify(spec, (20.0, 30.0), n_mass=3, dwell=False, tol=1.0)
-    assert not c.certified and c.sub_range_upper is not None and c.sub_range_lower is not None
-    assert c.sub_range_upper[0] == 20.0 and 20.0 < c.sub_range_upper[1] < 30.0 - 1.0
-    assert c.sub_range_lower[1] == 30.0 and 20.0 + 1.0 < c.sub_range_lower[0] < 30.0
-    assert certify(spec, c.sub_range_upper, n_mass=3, sub_ranges=False, dwell=False).certified
-    assert certify(spec, c.sub_range_lower, n_mass=3, sub_ranges=False, dwell=False).certified
+    assert not c.certified and c.sub_range_keeping_lo is not None and c.sub_range_keeping_hi is not None
+    assert c.sub_range_keeping_lo[0] == 20.0 and 20.0 < c.sub_range_keeping_lo[1] < 30.0 - 1.0
+    assert c.sub_range_keeping_hi[1] == 30.0 and 20.0 + 1.0 < c.sub_range_keeping_hi[0] < 30.0
+    assert certify(spec, c.sub_range_keeping_lo, n_mass=3, sub_ranges=False, dwell=False).certified
+    assert certify(spec, c.sub_range_keeping_hi, n_mass=3, sub_ranges=False, dwell=False).certified
 
 
 def test_a_human_gain_range_switches_the_human_too():

@@ -48,15 +48,20 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from ...plant.errors import Error
 from .floquet import CycleLoop, _pose, monodromy
 from .jsonable import jsonable
 from .lmi import SolverFailed, _solve
 from .switching import with_point, worst_periodic_switching
 
-__all__ = ["Certificate", "certify", "common_lyapunov", "dwell_time", "p_norm"]
+__all__ = ["Certificate", "NotComparable", "certify", "common_lyapunov", "dwell_time", "p_norm"]
 
 _MARGIN = 1e-9  # a verified rho must stay below 1 - this (a strict contraction)
 _TARGET = 1.0 - 1e-5  # the rho the SDPs are first posed at: their solutions sit on the boundary, to ~1e-9
+
+
+class NotComparable(Error, RuntimeError):
+    """The cycle maps of two points of the box act on different live states: one V cannot compare them."""
 
 
 def p_norm(P, M):
@@ -82,7 +87,8 @@ class _Matrices:
             if self.live is None:
                 self.live, self.names = mono.live, [n for n, lv in zip(mono.names, mono.live) if lv]
             elif not (mono.live == self.live).all():
-                raise ValueError(f"the live states differ at m = {m:g} kg, K = {K}: the cycle maps cannot be compared")
+                raise NotComparable(f"the live states of the loop differ at m = {m:g} kg, K = {K} from the box's "
+                                    "first point: its cycle maps cannot share one Lyapunov function")
             self.cache[key] = mono.matrix[np.ix_(self.live, self.live)]
         return self.cache[key]
 
@@ -224,7 +230,7 @@ class Certificate:
     bound over the whole box; lipschitz_mass [1/kg], lipschitz_gain [m/N]: the estimates used;
     spectral_radius_max: the largest constant-load radius on the check grid (a necessary condition);
     P: the certificate (floquet's scaled live coordinates, ``states``), lambda_min = 1; kappa its condition;
-    sub_range_upper / sub_range_lower: the largest certified [m_lo, x] / [x, m_hi] (None: none, or not
+    sub_range_keeping_lo / sub_range_keeping_hi: the largest certified [m_lo, x] / [x, m_hi] (None: none, or not
     searched); dwell_time_cycles: the smallest certified dwell tau among the check grid's points (None: none
     up to dwell_time_searched_to), dwell_cross_norm: its largest ||Phi_i^tau||_{P_i -> P_j} (< 1);
     worst_switching: switching.Switching.to_dict() of the vertices' search (growth per cycle > 1 proves
@@ -256,8 +262,8 @@ class Certificate:
     P: list = None
     kappa: float = None
     reason: str = ""
-    sub_range_upper: list = None
-    sub_range_lower: list = None
+    sub_range_keeping_lo: list = None
+    sub_range_keeping_hi: list = None
     sub_range_tolerance_kg: float = None
     dwell_time_cycles: int = None
     dwell_time_searched_to: int = None
@@ -379,8 +385,8 @@ def certify(spec, mass_range, human_gain_range=None, n_mass=11, n_gain=3, refine
     if not cert.certified:
         if sub_ranges:
             cert.sub_range_tolerance_kg = tol
-            cert.sub_range_upper = _sub_range(mats, lo, hi, gains, n_mass, int(refine), "lower", tol, solver)
-            cert.sub_range_lower = _sub_range(mats, lo, hi, gains, n_mass, int(refine), "upper", tol, solver)
+            cert.sub_range_keeping_lo = _sub_range(mats, lo, hi, gains, n_mass, int(refine), "lower", tol, solver)
+            cert.sub_range_keeping_hi = _sub_range(mats, lo, hi, gains, n_mass, int(refine), "upper", tol, solver)
         if dwell and ev["spectral_radius_max"] < 1.0:
             check = _grid(ev["check_m"], ev["check_g"])
             cert.dwell_time_searched_to = int(dwell_max)

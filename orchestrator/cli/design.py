@@ -444,7 +444,7 @@ def _certify_text(c):
                      f"cond(P) = {c.kappa:.3g}")
     if c.reason:
         lines.append(f"  reason: {c.reason}")
-    for name, r in (("upper end lowered", c.sub_range_upper), ("lower end raised", c.sub_range_lower)):
+    for name, r in (("upper end lowered", c.sub_range_keeping_lo), ("lower end raised", c.sub_range_keeping_hi)):
         if c.sub_range_tolerance_kg is not None:
             text = "none" if r is None else f"[{r[0]:.3f}, {r[1]:.3f}] kg"
             lines.append(f"  largest certified sub-range, {name}: {text} (to {c.sub_range_tolerance_kg:g} kg)")
