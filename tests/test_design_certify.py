@@ -142,6 +142,7 @@ def test_design_certify_answers_in_json_and_by_exit_status(capsys):
     P = np.array(d["P"])
     assert np.allclose(P, P.T) and np.linalg.eigvalsh(P).min() == pytest.approx(1.0)
     assert len(P) == len(d["states"]) and d["pose_rad"] and d["claims"]
+    assert len(d["check_points"]) == 5 and max(n for *_, n in d["check_points"]) == d["rho_check"]
     assert main(["design", "certify", "--mass-range", "10", "50", "--grid", "3", "--no-search"]) == 1
     out = capsys.readouterr().out
     assert "NOT CERTIFIED" in out and "it GROWS: no certificate exists" in out

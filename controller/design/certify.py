@@ -229,6 +229,7 @@ class Certificate:
     rho_grid / rho_check / rho_bound: max ||Phi_T||_P over the LMI grid / the check grid / the Lipschitz
     bound over the whole box; lipschitz_mass [1/kg], lipschitz_gain [m/N]: the estimates used;
     spectral_radius_max: the largest constant-load radius on the check grid (a necessary condition);
+    check_points: [[m, K, constant-load spectral radius, ||Phi_T||_P]] at every check point (with a P);
     P: the certificate (floquet's scaled live coordinates, ``states``), lambda_min = 1; kappa its condition;
     sub_range_keeping_lo / sub_range_keeping_hi: the largest certified [m_lo, x] / [x, m_hi] (None: none, or not
     searched); dwell_time_cycles: the smallest certified dwell tau among the check grid's points (None: none
@@ -258,6 +259,7 @@ class Certificate:
     lipschitz_gain: float = None
     spectral_radius_max: float = None
     worst_constant_point: list = None
+    check_points: list = None
     states: list = field(default_factory=list)
     P: list = None
     kappa: float = None
@@ -299,6 +301,7 @@ def _evaluate(mats, masses, gains, refine, best=True, solver=None):
     out.update(P=P, rho_grid=rho_grid)
     norm = {pt: p_norm(P, mats(*pt)) for pt in radii}
     out["rho_check"] = max(norm.values())
+    out["check_points"] = [[m, K, radii[(m, K)], norm[(m, K)]] for m, K in radii]
     R = np.linalg.cholesky(P).T
     Ri = np.linalg.inv(R)
 
@@ -376,7 +379,7 @@ def certify(spec, mass_range, human_gain_range=None, n_mass=11, n_gain=3, refine
         reason=ev.get("reason", ""),
     )  # fmt: skip
     for k in ("rho_grid", "rho_check", "rho_bound", "lipschitz_mass", "lipschitz_gain", "spectral_radius_max",
-              "worst_constant_point"):
+              "worst_constant_point", "check_points"):
         setattr(cert, k, ev.get(k))
     if ev.get("P") is not None:
         e = np.linalg.eigvalsh(ev["P"])
