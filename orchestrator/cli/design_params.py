@@ -14,7 +14,7 @@ from comanip.plant.validation import require_positive
 
 from .errors import UserError
 
-__all__ = ["design_settings", "floquet_point", "sample_point"]
+__all__ = ["design_settings", "floquet_point", "sample_point", "certify_point"]
 
 # what the estimation loop alone (controller/design/sampling.py) models: the rest is refused by ``sample``
 SAMPLE_HONOURS = ("Controller.p", "Controller.h", "Controller.delay_steps") + tuple(
@@ -115,3 +115,21 @@ def sample_point(args, params):
     given = params.get("Controller.delay_steps")
     compensation = _compensation(args, params, None if given is None else int(given))
     return gains, h, compensation
+
+
+def certify_point(args, params):
+    """(h [s], D_hat) of ``design certify`` from its options and ``params`` (updated with h, D_hat).
+
+    Refused: the load's law (every Plant.m_*: m_law, m_final, m_a, ...; the mass range is the load), Human.K
+    beside a --human-gain-range, and what ``floquet_point`` refuses for h and the compensation.
+    """
+    law = sorted(k for k in params if k.startswith("Plant.m_"))  # m_law and every law's parameters
+    if law:
+        raise UserError(f"{law[0]}: the load is --mass-range's (any sequence of cycle-wise masses in it); "
+                        "leave the mass law unset")
+    if args.human_gain_range is not None and "Human.K" in params:
+        raise UserError("Human.K and --human-gain-range: give the human's gain one way")
+    h = _step(args, params)
+    D_hat = _compensation(args, params, args.delay_steps)
+    params["Controller.delay_steps"] = D_hat
+    return h, D_hat
