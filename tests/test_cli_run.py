@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.fmu_build import FMU_SPECS
 from fmpy.util import read_csv
 
 COMANIP = [sys.executable, "-m", "comanip"]
@@ -436,6 +437,23 @@ def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):
     run = OnATerminal("run", "--mode", "es", "--stop-time", "0.05", "--out", str(tmp_path))
     status, _, err = run.finish()
     assert status == 0 and "es: loading the FMUs ..." in err and "drawing the figures ..." in err, err
+
+
+def test_the_first_run_says_which_fmu_it_builds_one_line_each(tmp_path):
+    """An empty FMU folder (a first run): on a terminal a line per FMU as it is built, with its duration; a second
+    run builds nothing and says nothing of it."""
+    env = {**os.environ, "COMANIP_FMU_DIR": str(tmp_path / "fmus")}
+    first = OnATerminal("run", "--mode", "es", "--stop-time", "0.01", "--no-plots", "--out", str(tmp_path / "a"),
+                        env=env)
+    status, _, err = first.finish()
+    built = re.findall(r"building (\w+) \(FMI 2\.0\) into (\S+) \.\.\. \d+\.\d s", err)
+    assert status == 0 and sorted(n for n, _ in built) == sorted(FMU_SPECS), err
+    assert {folder for _, folder in built} == {str(tmp_path / "fmus")}
+    assert sorted(p.name for p in (tmp_path / "fmus").glob("*.fmu")) == sorted(f"{n}.fmu" for n in FMU_SPECS)
+    again = OnATerminal("run", "--mode", "es", "--stop-time", "0.01", "--no-plots", "--out", str(tmp_path / "b"),
+                        env=env)
+    status, _, err = again.finish()
+    assert status == 0 and "building" not in err and "es: loading the FMUs ..." in err, err
 
 
 def test_a_signal_after_the_simulation_keeps_the_modes_metrics(fmus, tmp_path, monkeypatch):

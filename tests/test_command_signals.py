@@ -102,6 +102,7 @@ def test_a_signal_after_the_command_has_finished_changes_nothing():
     assert (proc.returncode, proc.stderr) == (7, "")
 
 
+@pytest.mark.slow  # a stress run: eight runs signalled at random moments
 def test_signals_at_random_moments_of_a_run_end_cleanly(tmp_path):
     """A few rounds of benchmarks/signal_stress.py (which judges each outcome): all clean."""
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "signal_stress.py"

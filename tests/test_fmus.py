@@ -292,6 +292,7 @@ print("ok", float(x[-1, 0]), float(f[-1, 0]), float(t[-1, 0]))
 """
 
 
+@pytest.mark.slow  # a stress run: 50 processes (tests/test_exit_stress.py runs 50 more, and valgrind)
 def test_fifty_fresh_processes_exit_zero(fmus, tmp_path):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     script = tmp_path / "child.py"

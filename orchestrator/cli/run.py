@@ -133,30 +133,57 @@ class Progress:
 
 
 def _say_building(system):
-    """On a terminal, say that comanip's FMUs are about to be built (a few seconds) when they are missing or stale."""
+    """On a terminal, build comanip's missing or stale FMUs of the system one at a time, a line for each
+    (``building ComanipPlant (FMI 2.0) ... 4.1 s``); the run's own lookup then finds them up to date.  Elsewhere
+    (no terminal) this does nothing: the lookup builds them silently."""
     if not sys.stderr.isatty():
         return
-    from ..fmu_build import DEFAULT_FMU_DIR, FMU_SPECS, _stamp_of, content_hash, find_fmu
+    from ..fmu_build import FMI3_MODELS, FMU_SPECS, _repository_system
 
-    stale = []
+    if not _repository_system(system.base_dir):  # any other system brings its FMUs: nothing is built for it
+        return
+    kinds = set()  # (fmi, native) of the sets of comanip FMUs the system's components come from
     for comp in system.components.values():
-        if (Path(system.base_dir or ".") / comp.source).exists():
-            continue
         source = Path(comp.source)
-        stem, fmi = source.stem, 3 if source.parent.name == "fmi3" else 2
-        native = "native" in source.parts  # resources/native[/fmi3]/<name>.fmu: the C twins (their own hash)
-        if stem in FMU_SPECS:
-            built = find_fmu(system.base_dir, comp.source, build=False)
-            if native:
-                from ..native_build import content_hash as native_hash
+        if source.suffix != ".fmu" or source.stem not in FMU_SPECS or (Path(system.base_dir or ".") / source).exists():
+            continue
+        kinds.add((3 if source.parent.name == "fmi3" else 2, "native" in source.parts))
+    for fmi, native in sorted(kinds):
+        names = FMI3_MODELS if native or fmi == 3 else tuple(FMU_SPECS)
+        for name in names:  # what the lookup would build: every FMU of that set (fmu_paths, native_fmu_paths)
+            _build_one(name, fmi, native)
 
-                wanted = native_hash(stem, fmi)
-            else:
-                wanted = content_hash(FMU_SPECS[stem], fmi)
-            if built is None or _stamp_of(built) != wanted:
-                stale.append(f"the native {stem}" if native else stem)
-    if stale:
-        busy(f"building {', '.join(stale)} ({DEFAULT_FMU_DIR}, a few seconds) ...")
+
+def _build_one(name, fmi, native):
+    """Build one of comanip's FMUs if it is missing or stale, saying so on stderr (a terminal) with its duration."""
+    import time
+
+    from ..fmu_build import DEFAULT_FMU_DIR, FMU_SPECS, build_fmu, fmi_dir
+
+    label = f"{'the native ' if native else ''}{name} (FMI {fmi}.0)"
+    if native:
+        from ..native_build import build_native_fmu, build_report, content_hash, native_dir
+
+        folder = native_dir(None, fmi)
+        if build_report(folder / f"{name}.fmu").get("hash") == content_hash(name, fmi):
+            return
+        build = lambda: build_native_fmu(name, folder, fmi)  # noqa: E731
+    else:
+        from ..fmu_build import _stamp_of, content_hash
+
+        folder = fmi_dir(DEFAULT_FMU_DIR, fmi)
+        target = folder / f"{name}.fmu"
+        if target.exists() and _stamp_of(target) == content_hash(FMU_SPECS[name], fmi):
+            return
+        build = lambda: build_fmu(FMU_SPECS[name], folder, fmi=fmi)  # noqa: E731
+    sys.stderr.write(f"building {label} into {folder} ... ")
+    sys.stderr.flush()
+    began = time.monotonic()
+    try:
+        build()
+    finally:  # the line ends, also before the error a failed build reports
+        sys.stderr.write(f"{time.monotonic() - began:.1f} s\n")
+        sys.stderr.flush()
 
 
 # ------------------------------------------------------------------------------- the run
