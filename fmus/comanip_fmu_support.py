@@ -1006,7 +1006,7 @@ class ComanipSlave(Fmi2Slave):
             self.multi_step_noted = True
             self.log(f"{self.instance_name}: communication step of {n} x h = {n * self.clock.h!r} s: the FMU "
                      f"runs {n} steps of h = {self.clock.h!r} s on the inputs held over it; it is designed for "
-                     "a host stepping h", Fmi2Status.warning)
+                     f"a host stepping h (fmpy simulate: --output-interval {self.clock.h!r})", Fmi2Status.warning)
         h = self.clock.h
         for i in range(n):
             if not self.step(current_time + i * h, h):

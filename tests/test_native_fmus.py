@@ -242,6 +242,7 @@ def test_random_inputs_give_the_same_outputs_bit_for_bit(twins, unzipped, fmi, m
     assert _same_bits(rows_n, rows_p), np.nanmax(np.abs(rows_n - rows_p))
     if model == "ComanipController":  # the multi-step path ran, with its one-time warning
         assert [m[0] for m in log_n] == [WARNING], log_n
+        assert log_n[0][1].endswith("a host stepping h (fmpy simulate: --output-interval 0.0001)"), log_n  # the fix
 
 
 @pytest.mark.parametrize("fmi", [2, 3], ids=["FMI 2.0", "FMI 3.0"])

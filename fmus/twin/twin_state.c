@@ -391,8 +391,8 @@ static int steps(cm_instance *s, double t, long long n)
         char a[REPR_SIZE], b[REPR_SIZE];
         s->multi_step_noted = 1;
         warn(s, "communication step of %lld x h = %s s: the FMU runs %lld steps of h = %s s on the inputs held over "
-             "it; it is designed for a host stepping h", n, cm_repr(a, sizeof a, (double)n * h), n,
-             cm_repr(b, sizeof b, h));
+             "it; it is designed for a host stepping h (fmpy simulate: --output-interval %s)", n,
+             cm_repr(a, sizeof a, (double)n * h), n, cm_repr(b, sizeof b, h), b);
     }
     for (long long i = 0; i < n; ++i) {
         if (!step_once(s, t + (double)i * h, h)) {
