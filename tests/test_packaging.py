@@ -76,7 +76,8 @@ def test_the_wheel_adds_one_import_name_and_carries_the_package_data(dists):
     assert {t for t in tops if not t.endswith(".dist-info")} == {"comanip"}, sorted(tops)
     for data in ("comanip/fmus/comanip_controller.py", "comanip/fmus/comanip_fmu_support.py",
                  "comanip/fmus/native/fmi2_api.c", "comanip/fmus/native/fmi2_shim.h", "comanip/ssp/comanip.ssd",
-                 "comanip/ssp/paper.ssv", "comanip/plant/faults.py", "comanip/orchestrator/scenario/plan.py"):
+                 "comanip/ssp/paper.ssv", "comanip/plant/faults.py", "comanip/orchestrator/scenario/plan.py",
+                 "comanip/orchestrator/sweep/sweep-model-error.toml"):
         assert data in names, data
 
 
@@ -123,9 +124,11 @@ def test_the_wheel_runs_outside_the_source_tree_in_a_fresh_virtual_environment(d
     packed = run("ssp", "pack", "--out", "paper.ssp")
     assert packed.returncode == 0 and (work / "paper.ssp").is_file(), packed.stderr
     assert run("ssp", "validate", "paper.ssp").returncode == 0
-    # the worked example of the README (docs/sweep-model-error.toml: 49 points), 20 ms of each
+    # the worked example of the README (installed: comanip sweep --example; 49 points), 20 ms of each
+    example = run("sweep", "--example")
+    assert example.returncode == 0 and "[[axis]]" in example.stdout, example.stderr
     spec = work / "model-error.toml"
-    spec.write_text("stop_time = 0.02\n" + (ROOT / "docs" / "sweep-model-error.toml").read_text())
+    spec.write_text("stop_time = 0.02\n" + example.stdout)
     swept = run("sweep", spec, "--workers", "2", "--no-progress", timeout=900)
     assert swept.returncode == 0, swept.stdout[-2000:] + swept.stderr[-3000:]
     assert "sweep: 49 points: 49 stable, 0 saturated, 0 growing, 0 diverged, 0 failed" in swept.stdout

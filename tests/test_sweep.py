@@ -210,11 +210,32 @@ def test_command_line_errors_exit_2_in_one_line(tmp_path, capsys):
 
 
 def test_the_worked_example_spec_reads_and_spans_49_points():
-    from comanip.orchestrator.sweep.spec import load_spec
+    from comanip.orchestrator.sweep.spec import EXAMPLE_SPEC, load_spec
 
-    spec = load_spec(ROOT / "docs" / "sweep-model-error.toml")
+    spec = load_spec(EXAMPLE_SPEC)
     assert spec.count() == 49 and [a.name for a in spec.axes] == ["Plant.m_final", "model_error"]
     assert spec.axes[1].scale == tuple(ARM)
+    assert (ROOT / "docs" / "sweep-model-error.toml").read_bytes() == EXAMPLE_SPEC.read_bytes()  # the docs' path
+
+
+def test_sweep_example_prints_the_worked_spec_or_writes_it_once(tmp_path, capsys):
+    from comanip.orchestrator.sweep.spec import EXAMPLE_SPEC, load_spec
+
+    assert main(["sweep", "--example"]) == 0
+    printed = capsys.readouterr().out
+    assert printed == EXAMPLE_SPEC.read_text(encoding="utf-8")
+    target = tmp_path / "mine.toml"
+    assert main(["sweep", "--example", "--out", str(target)]) == 0
+    assert capsys.readouterr().out == f"spec: {target} (comanip sweep {target} runs it)\n"
+    assert target.read_text(encoding="utf-8") == printed and load_spec(target).count() == 49
+    target.write_text("# mine now\n")
+    for argv, expected in [(["sweep", "--example", "--out", str(target)], "comanip does not replace it"),
+                           (["sweep", "--example", str(target)], "--example takes no SPEC"),
+                           (["sweep"], "the spec (TOML) is missing; comanip sweep --example prints a worked one")]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and expected in err, (argv, err)
+    assert target.read_text() == "# mine now\n"  # never replaced
 
 
 # --------------------------------------------------------------------------------------------- one point

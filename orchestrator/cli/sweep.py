@@ -16,11 +16,13 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub, name, help_text):
     p = sub.add_parser(name, help=help_text, description=__doc__,
                        usage="comanip sweep SPEC [options]\n       comanip sweep plot TABLE [plot options]")
-    p.add_argument("spec", metavar="SPEC", type=Path, help="the sweep spec (TOML; docs/sweep.md), or 'plot'")
+    p.add_argument("spec", metavar="SPEC", type=Path, nargs="?", help="the sweep spec (TOML; docs/sweep.md), or 'plot'")
+    p.add_argument("--example", action="store_true",
+                   help="print the worked example spec (docs/sweep.md: 49 points), or write it to --out FILE")
     p.add_argument("table_arg", metavar="TABLE", nargs="?", type=Path, help=None)
     g = p.add_argument_group("running a sweep")
     g.add_argument("--out", type=Path, default=None, metavar="TABLE",
-                   help="the table (Parquet; default: results/<spec name>.parquet)")
+                   help="the table (Parquet; default: results/<spec name>.parquet); with --example the spec file")
     g.add_argument("--csv", action="store_true", help="also write the table as CSV beside it")
     g.add_argument("--resume", action="store_true",
                    help="compute only the points the table or its journal lacks (or that failed)")
@@ -51,12 +53,35 @@ def add_parser(sub, name, help_text):
 
 
 def run(args):
+    if args.example:
+        return _example(args)
+    if args.spec is None:
+        raise UserError("comanip sweep SPEC: the spec (TOML) is missing; comanip sweep --example prints a worked one")
     if str(args.spec) == "plot":
         return _plot(args)
     if args.table_arg is not None:
         raise UserError(f"unexpected argument {args.table_arg} (comanip sweep SPEC [options] runs a sweep, "
                         "comanip sweep plot TABLE draws one)")
     return _sweep(args)
+
+
+def _example(args):
+    """The worked example spec, installed with comanip: on stdout, or as the new file ``--out``."""
+    from ..files import describe, write_atomic
+    from ..sweep.spec import EXAMPLE_SPEC
+
+    if args.spec is not None:
+        raise UserError(f"--example takes no SPEC (got {args.spec}); --out FILE writes the example there")
+    text = EXAMPLE_SPEC.read_text(encoding="utf-8")
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    try:  # a new file only: an existing one (or a link, a folder) is refused, one line (files.WriteRefused)
+        write_atomic(args.out, text.encode("utf-8"), replace=False)
+    except OSError as exc:
+        raise UserError(f"--out {args.out}: {describe(exc)}") from None
+    print(f"spec: {args.out} (comanip sweep {args.out} runs it)")
+    return 0
 
 
 SWEEP_PACKAGES = {"distributed": "dask[distributed]", "pyarrow": "pyarrow", "tqdm": "tqdm"}

@@ -20,13 +20,15 @@ from pathlib import Path
 from ..errors import UserError
 from .table import BOOKKEEPING
 
-__all__ = ["SpecError", "Axis", "Spec", "load_spec", "parse_spec", "SETTING_AXES", "MODES", "SCHEMES",
+__all__ = ["SpecError", "EXAMPLE_SPEC", "Axis", "Spec", "load_spec", "parse_spec", "SETTING_AXES", "MODES", "SCHEMES",
            "MAX_POINTS", "MAX_SPEC_BYTES"]
 
 MODES = {"es": 1, "baseline": 0}  # mode name -> Controller.mode
 SCHEMES = ("gauss-seidel", "jacobi")
 SETTING_AXES = {"mode": tuple(MODES), "scheme": SCHEMES}  # axes over a run setting, not a parameter
 MAX_POINTS = 1_000_000
+# the worked example (docs/sweep.md), installed with the package: comanip sweep --example
+EXAMPLE_SPEC = Path(__file__).with_name("sweep-model-error.toml")
 MAX_SPEC_BYTES = 16 * 2**20
 TOP_KEYS = {"system", "ssv", "mode", "scheme", "stop_time", "step", "fixed", "axis", "sampling"}
 AXIS_KEYS = {"name", "values", "grid", "range", "scale", "set", "description"}
