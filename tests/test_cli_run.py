@@ -26,6 +26,17 @@ def comanip(*args, timeout=300, **kwargs):
     return subprocess.run([*COMANIP, *args], capture_output=True, text=True, timeout=timeout, **kwargs)
 
 
+FIGURE_NAMES = ("fig6_estimation.png", "fig7_displacement.png", "fig8_human_force.png", "mass_and_amplification.png")
+
+
+def caption_of(png):
+    """A figure's caption: the Description text of the PNG ``comanip run`` wrote."""
+    from PIL import Image
+
+    with Image.open(png) as image:
+        return image.text["Description"]
+
+
 def strict_json(path):
     """metrics.json parsed as strict JSON: a bare NaN or Infinity fails."""
     def refuse(name):
@@ -154,6 +165,11 @@ def test_short_run_writes_every_file_and_its_provenance(fmus, tmp_path):
     assert es_params["Controller.delay_steps"]["value"] == 0  # the master's: Gauss-Seidel, controller before plant
     assert es_params["Plant.m_final"]["source"].endswith("paper.ssv")
     assert len(es_params) == 12 + 7 + 22  # every parameter of the three FMUs
+    for name in FIGURE_NAMES:  # every caption names the change; the master's host delay goes with the scheme
+        caption = caption_of(tmp_path / name)
+        assert caption.endswith("Run: gauss-seidel scheme (the master's host delay Controller.delay_steps = 0); "
+                                "modes es, baseline; h = 0.0001 s, 0.2 s; parameters off the FMUs' defaults: "
+                                "Controller.Phi = 2.5."), (name, caption)
 
 
 def test_step_moves_the_controllers_h_with_it(fmus, tmp_path):
@@ -437,6 +453,10 @@ def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):
     run = OnATerminal("run", "--mode", "es", "--stop-time", "0.05", "--out", str(tmp_path))
     status, _, err = run.finish()
     assert status == 0 and "es: loading the FMUs ..." in err and "drawing the figures ..." in err, err
+    for name in FIGURE_NAMES:  # nothing changed: the paper scenario
+        assert caption_of(tmp_path / name).endswith("Run: the paper scenario (no parameter changed); gauss-seidel "
+                                                    "scheme (the master's host delay Controller.delay_steps = 0); "
+                                                    "modes es; h = 0.0001 s, 0.05 s."), name
 
 
 def test_the_first_run_says_which_fmu_it_builds_one_line_each(tmp_path):

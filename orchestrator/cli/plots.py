@@ -41,9 +41,10 @@ def _plt():
 
 
 def _png(fig):
+    """The figure as PNG bytes; its caption (``_caption``) also as the PNG's Description text."""
     plt = _plt()
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
+    fig.savefig(buf, format="png", dpi=120, metadata={"Description": fig.get_label()} if fig.get_label() else None)
     plt.close(fig)
     return buf.getvalue()
 
@@ -55,6 +56,7 @@ def _caption(fig, text, bottom, context=""):
         bottom += 0.022 * (1 + len(context) // 140)
     fig.tight_layout(rect=(0, bottom, 1, 1))
     fig.text(0.01, 0.01, text, **CAPTION)
+    fig.set_label(text)  # the PNG's Description (_png)
 
 
 def settling_in_window(es, T, T0, tol=0.05, min_force=1.0):
@@ -169,36 +171,51 @@ def fig8_human_force(runs, F_max, context=""):
     return _png(fig)
 
 
+KINDS = {  # amplification kind -> (symbol, marker style): felt hollow circles, commanded crosses, apart in colour
+    "felt": ("$F_{load}$", dict(marker="o", ms=5.5, mew=1.0, mfc="none", color="tab:red")),
+    "commanded": ("$F_R$", dict(marker="x", ms=4.5, mew=1.0, color="tab:blue")),
+}
+
+
 def mass_and_amplification(es, T, T0, Phi, min_force=1.0, context=""):
-    """PNG bytes: the load's mass m(t) [kg] and the amplification per cycle, felt and commanded (dimensionless)."""
+    """PNG bytes: the load's mass m(t) [kg] over the run, and the amplification per cycle (dimensionless), felt and
+    commanded, in x and in y, over the time the cycles are counted."""
     plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8.2), gridspec_kw=dict(height_ratios=(1, 1.2, 1.2)))
     axes[0].plot(es.time, es["Plant.m_load"], color="tab:green")
     axes[0].set_ylabel("load mass m(t) [kg]")
+    axes[0].set_xlabel("time [s]")
+    axes[0].set_xlim(es.time[0], es.time[-1])
     axes[0].set_title("Load mass (unknown to the controller) and the amplification it achieves")
     axes[0].grid(alpha=0.3)
-    last = 0.0
-    kinds = [("felt", "$F_{load}$", "o", 3.0), ("commanded", "$F_R$", "x", 2.5)]
-    for kind, symbol, marker, size in kinds:
-        if missing_columns(es, f"amplification_{kind}"):
-            continue
-        for axis, c in (("x", "tab:red"), ("y", "tab:blue")):
+    first, last = np.inf, -np.inf
+    for ax, axis in zip(axes[1:], "xy"):
+        for kind, (symbol, style) in KINDS.items():
+            if missing_columns(es, f"amplification_{kind}"):
+                continue
             tc, ratio, _, _ = per_cycle_amplification(es, T, T0, axis, min_force, kind)
             median = f", median {np.median(ratio):.3f}" if len(ratio) else ""
-            axes[1].plot(tc, ratio, marker, ms=size, mew=0.8, color=c, alpha=0.9 if kind == "felt" else 0.5,
-                         mfc="none" if kind == "felt" else c,
-                         label=f"{axis}, {kind}: mean {symbol} / mean $F_H$ per cycle{median}")
+            ax.plot(tc, ratio, ls="none", **style, label=f"{kind} {symbol} / $F_H${median}")
             if len(tc):
-                last = max(last, float(tc[-1]))
-    axes[1].axhline(Phi, color="k", ls="--", lw=0.8, label=f"wanted $\\Phi$ = {Phi:g}")
-    axes[1].set_ylabel("amplification [-]")
-    axes[1].set_xlabel("time [s]")
-    axes[1].grid(alpha=0.3)
-    axes[1].legend(fontsize=7)
+                first, last = min(first, float(tc[0])), max(last, float(tc[-1]))
+        ax.axhline(Phi, color="k", ls="--", lw=0.8, label=f"wanted $\\Phi$ = {Phi:g}")
+        ax.set_ylabel(f"amplification in {axis} [-]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8.5, loc="lower left", bbox_to_anchor=(0, 1), ncol=3, frameon=False)  # above the data
+    counted = np.isfinite(last)
+    if counted:  # the amplification panels span the cycles counted (the mass panel shades them)
+        margin = max(T, 0.03 * (last - first))
+        for ax in axes[1:]:
+            ax.set_xlim(first - margin, last + margin)
+        axes[0].axvspan(first, last, color="tab:orange", alpha=0.15, lw=0, label="cycles counted (below)")
+        axes[0].legend(fontsize=8.5, loc="upper right")
+    axes[2].set_xlabel("time [s]")
+    until = (f"after t = {last:.2f} s the operator barely pushes, so no cycle is counted" if counted
+             else "no cycle is counted in this run")
     _caption(fig, f"Felt: the force the arm really exerted on the load (m x'' - F_H, the plant's true dynamics); "
                   f"commanded: the controller's F_R in its nominal model. One mark per cycle of T = {T * 1e3:g} ms "
-                  f"with |mean F_H| > {min_force:g} N; after t = {last:.2f} s the operator barely pushes, so no "
-                  "cycle is counted (the ratio of two near-zero means says nothing).", 0.09, context)
+                  f"with |mean F_H| > {min_force:g} N; {until} (the ratio of two near-zero means says nothing).",
+             0.07, context)
     return _png(fig)
 
 

@@ -358,16 +358,32 @@ class Session:
             self.out.write("metrics.json", json_text(doc))
 
     def context(self):
-        """What was run, for the figures' captions: scheme, modes, every parameter off its FMU's default."""
-        changed = {}
+        """What was run, for the figures' captions: scheme, modes, every parameter the user or the system set off
+        its FMU's default.  The host delay the master applies belongs to the scheme, not to the parameters; the
+        repository's system with no parameter changed is the paper scenario."""
+        from ..fmu_build import _repository_system
+        from ..scenario.plan import HOST_DELAY_SOURCE
+
+        changed, delays = {}, {}
         for mode in self.plan.modes:
-            for key, value in non_default_values(self.plan, self.applied.get(mode, {})).items():
-                if key != self.plan.mode_key:
+            applied = self.applied.get(mode, {})
+            for key, value in non_default_values(self.plan, applied).items():
+                if applied[key]["source"] == HOST_DELAY_SOURCE:
+                    delays[key] = value
+                elif key != self.plan.mode_key:
                     changed[key] = value
-        parts = [f"{self.plan.scheme} scheme", "modes " + ", ".join(self.plan.modes),
+        scheme = f"{self.plan.scheme} scheme"
+        if delays:
+            scheme += f" (the master's host delay {', '.join(f'{k} = {_short(v)}' for k, v in sorted(delays.items()))})"
+        parts = [scheme, "modes " + ", ".join(self.plan.modes),
                  f"h = {self.plan.step:g} s, {self.plan.stop - self.plan.start:g} s"]
-        parts.append("parameters off the FMUs' defaults: " + (", ".join(f"{k} = {_short(v)}" for k, v in
-                                                                       sorted(changed.items())) or "none"))
+        if changed:
+            parts.append("parameters off the FMUs' defaults: " + ", ".join(f"{k} = {_short(v)}" for k, v in
+                                                                         sorted(changed.items())))
+        elif _repository_system(self.plan.system.base_dir):
+            parts.insert(0, "the paper scenario (no parameter changed)")
+        else:
+            parts.append("parameters off the FMUs' defaults: none")
         return "; ".join(parts)
 
     def cycle_settings(self, mode):

@@ -80,6 +80,9 @@ class RunRequest:
         return self.names.get(key, key)
 
 
+HOST_DELAY_SOURCE = "the master (its host delay, docs/design.md)"  # the source of the delay the scheme applies
+
+
 @dataclass
 class Plan:
     system: object
@@ -116,7 +119,7 @@ class Plan:
         if self.mode_key is not None:
             out[self.mode_key] = {"value": MODES[mode], "source": f"the {mode} run (--mode sets Controller.mode)"}
         for key, value in (applied_delays or {}).items():
-            out[key] = {"value": value, "source": "the master (its host delay, docs/design.md)"}
+            out[key] = {"value": value, "source": HOST_DELAY_SOURCE}
         return out
 
     def setting_of(self, key):
