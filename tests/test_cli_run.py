@@ -434,6 +434,21 @@ def test_real_time_run_is_paced(fmus, tmp_path):
     assert m["wall_time_s"] >= 500 * 1e-4  # paced: step k starts at its deadline k h; the run ends at n h
 
 
+def test_a_paced_run_whose_steps_run_late_says_so_with_the_load(fmus, tmp_path):
+    """h = 10 us: three pythonfmu FMUs cannot step that fast on any machine, so more than 1 % of the steps start
+    more than a tenth of h late; the console and metrics.json say so, with the machine's load."""
+    out = comanip("run", "--stop-time", "0.005", "--step", "1e-5", "--mode", "es", "--no-plots", "--real-time",
+                  "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    m = strict_json(tmp_path / "metrics.json")["es"]
+    assert m["lateness_p99_s"] > 1e-6 and m["steps"] == 500
+    load = m["machine_load"]
+    assert load["cpus"] == os.cpu_count() and len(load["load_average_before"]) == 3, load
+    (note,) = [n for n in m["real_time_notes"] if n.startswith("more than 1% of the 500 steps")]
+    assert f"load average {load['load_average_before'][0]:.2f} before the run" in note, note
+    assert f"es: real time: note: {note}" in out.stdout.splitlines()
+
+
 def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):
     import io
 

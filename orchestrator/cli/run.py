@@ -271,6 +271,7 @@ def summary_lines(m):
         lines.append(f"real time: {m['steps_over_budget']} of {m['steps']} steps later than "
                      f"{m.get('late_budget_s', 0.0) * 1e6:g} us, p99.9 lateness "
                      + ("-" if p999 is None else f"{p999 * 1e6:.1f} us"))
+    lines += [f"real time: note: {note}" for note in m.get("real_time_notes", [])]
     return lines
 
 
@@ -406,6 +407,7 @@ class Session:
         return 0
 
     def run_mode(self, mode):
+        from ..cosim.machine_load import MachineLoad, late_note
         from ..cosim.master import CoSimulation
         from ..cosim.metrics import mode_metrics
 
@@ -426,6 +428,7 @@ class Session:
             self.out.begin()
             self.applied[mode] = plan.applied(mode, getattr(sim, "applied_delays", {}))
             self.write_metrics("running")
+            machine = MachineLoad() if args.real_time else None  # the load before and during a paced run
             try:
                 result = sim.run()
             except SimulationError as exc:
@@ -437,6 +440,11 @@ class Session:
             T, T0, _, F_max = self.cycle_settings(mode)
             with self.stops.shielded():  # a signal now must not lose the numbers of a finished simulation
                 m = mode_metrics(result, T, T0, F_max, every_step=plan.every == 1)
+                if machine is not None:
+                    m["machine_load"] = machine.finish()
+                    note = late_note(m, plan.step, m["machine_load"])
+                    if note is not None:
+                        m["real_time_notes"] = [*m.get("real_time_notes", []), note]
                 self.metrics[mode] = {"status": "complete", "file": plan.csv_names[mode], **m}
                 self.write_metrics("running")
         finally:
