@@ -292,13 +292,14 @@ print("ok", float(x[-1, 0]), float(f[-1, 0]), float(t[-1, 0]))
 """
 
 
-@pytest.mark.slow  # a stress run: 50 processes (tests/test_exit_stress.py runs 50 more, and valgrind)
-def test_fifty_fresh_processes_exit_zero(fmus, tmp_path):
+def test_ten_fresh_processes_exit_zero(fmus, tmp_path):
+    """Ten processes that load the three FMUs exit 0 with the same output (the 50-process stress of the same
+    property, through comanip run, and its valgrind check: tests/test_exit_stress.py, marked slow)."""
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     script = tmp_path / "child.py"
     script.write_text(CHILD.format(root=root, paths={k: str(v) for k, v in fmus.items()}))
     failures, outputs = [], set()
-    for _batch in range(25):  # two at a time: the machine has two cores
+    for _batch in range(5):  # two at a time: the machine has two cores
         procs = [subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                   text=True) for _ in range(2)]
         for p in procs:

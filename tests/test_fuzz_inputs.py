@@ -314,6 +314,7 @@ def _side_files(folder):
 # ------------------------------------------------------------------ the properties
 
 
+@pytest.mark.slow  # 1,000 generated inputs
 @FUZZ
 @given(data=SSV_DOCUMENTS)
 def test_ssv_reader_returns_values_or_one_ssv_error(tmp_path, data):
@@ -332,6 +333,7 @@ def test_ssv_reader_returns_values_or_one_ssv_error(tmp_path, data):
         assert type(value) in (float, int, bool, str)
 
 
+@pytest.mark.slow  # 1,000 generated inputs
 @FUZZ
 @given(data=SSD_DOCUMENTS, ssv=st.one_of(st.just(PAPER_SSV), SSV_DOCUMENTS))
 def test_ssd_reader_returns_a_system_or_one_ssp_error(tmp_path, private_tmp, data, ssv):
@@ -421,6 +423,7 @@ def archive_bytes(draw):
     return damaged(draw, data, how, garbage=(1, 60), binary=300) if how in BYTE_DAMAGE else data
 
 
+@pytest.mark.slow  # 1,000 generated inputs
 @FUZZ
 @given(data=archive_bytes())
 def test_archive_reader_yields_a_system_or_one_ssp_error(tmp_path, private_tmp, data):
@@ -450,7 +453,7 @@ ASSIGNMENTS = st.one_of(
 )
 
 
-@FUZZ
+@FUZZ  # 1,000 inputs in about a second: in the default run too
 @given(text=ASSIGNMENTS, which=st.sampled_from(sorted(SYSTEMS)))
 def test_set_parser_returns_an_assignment_or_one_user_error(text, which):
     system = SYSTEMS[which]

@@ -49,6 +49,7 @@ def closed_loop(tmp_path_factory):
 
 # fmusim spends ~30 s of a run reading the 100,001-row input file: FMI 2.0 for the native FMU only (the pythonfmu
 # FMI 2.0 controller's run in a C host is tests/test_hosts_native.py's)
+@pytest.mark.slow  # the whole 10 s in another host, three times
 @pytest.mark.parametrize("kind, fmi", [("pythonfmu", 3), ("native", 3), ("native", 2)])
 def test_controller_alone_10_s_in_fmusim(fmusim_exe, kind, fmi, closed_loop, tmp_path):
     exe = fmusim_exe

@@ -56,6 +56,7 @@ def _assert_same_bits(python, native, label):
                                  f"{data_p[row, col]!r} (pythonfmu) vs {data_n[row, col]!r} (native)")
 
 
+@pytest.mark.slow  # the whole 10 s, both modes, twice per scheme (the mixed system below runs 2 s by default)
 @pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
 def test_the_paper_scenario_in_both_modes_over_10_s_is_bit_for_bit_the_pythonfmu_run(native_fmus, scheme):
     python = _outcome(False, mode="both", scheme=scheme)
