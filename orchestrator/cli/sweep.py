@@ -15,7 +15,8 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub, name, help_text):
     p = sub.add_parser(name, help=help_text, description=__doc__,
-                       usage="comanip sweep SPEC [options]\n       comanip sweep plot TABLE [plot options]")
+                       usage="comanip sweep SPEC [options]\n       comanip sweep plot TABLE [plot options]\n"
+                             "       comanip sweep --example [--out FILE]")
     p.add_argument("spec", metavar="SPEC", type=Path, nargs="?", help="the sweep spec (TOML; docs/sweep.md), or 'plot'")
     p.add_argument("--example", action="store_true",
                    help="print the worked example spec (docs/sweep.md: 49 points), or write it to --out FILE")
