@@ -64,7 +64,7 @@ def fmus():
 
 @pytest.fixture(scope="session")
 def hil_reference(tmp_path_factory, fmus):
-    """The in-process controller FMU: ``comanip run --stop-time 1 --no-plots`` (both modes), its output folder."""
+    """The in-process controller FMU: ``comanip run --stop-time 0.3 --no-plots`` (both modes), its output folder."""
     from tests.target_process import HIL_REFERENCE_STOP, comanip_run
 
     out = tmp_path_factory.mktemp("hil-reference")

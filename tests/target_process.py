@@ -12,7 +12,8 @@ from comanip.orchestrator.hil.process import TargetProcess
 
 __all__ = ["HIL_REFERENCE_STOP", "TargetProcess", "comanip_run", "kill_target_mid_run"]
 
-HIL_REFERENCE_STOP = 1.0  # s of the paper scenario in the HIL tests' in-process reference (tests/conftest.py)
+HIL_REFERENCE_STOP = 0.3  # s of the paper scenario in the HIL tests' in-process reference (tests/conftest.py): 3,000
+# steps, 30 controller cycles of both phases (the bit-for-bit property needs no more)
 
 
 def comanip_run(*args, timeout=300):

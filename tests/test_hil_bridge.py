@@ -132,7 +132,7 @@ def test_run_hil_equals_the_in_process_controller_bit_for_bit(hil_reference, tar
     for mode in ("es", "baseline"):  # (metrics.json's "provenance" differs between any two runs)
         assert {k: v for k, v in got[mode].items() if k not in timing} == \
                {k: v for k, v in want[mode].items() if k not in timing}
-    assert target.wait_for(r"START mode 0") and target.wait_for(r"STOP after 10000 steps")
+    assert target.wait_for(r"START mode 0") and target.wait_for(rf"STOP after {round(STOP / 1e-4)} steps")
 
 
 def test_target_killed_mid_run_stops_within_the_timeout_with_a_partial_result(hil_reference, tmp_path):

@@ -119,7 +119,7 @@ def test_run_hil_over_dcp_equals_the_in_process_controller_bit_for_bit(hil_refer
                {k: v for k, v in want[mode].items() if k not in timing}
     # comanip run tells the bridge its delay (Gauss-Seidel, the controller before the plant: 0), as with v1
     assert target.wait_for(r"NRT, mode 0, delay_steps 0, t_start 0\.0 s")
-    assert target.wait_for(r"ended after 10000 steps")
+    assert target.wait_for(rf"ended after {round(STOP / 1e-4)} steps")
 
 
 def test_link_outputs_are_the_controllers_and_the_host_time_is_checked(target):
