@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from comanip.controller.parameters import CONTROLLER_PARAMETERS
 from comanip.orchestrator.cosim.results import Result
+from comanip.orchestrator.fmu_build import FMU_SPECS
 from comanip.plant.parameters import HUMAN_PARAMETERS, PLANT_PARAMETERS
 from fmpy.util import read_csv
 
@@ -25,6 +26,17 @@ REPO = Path(__file__).resolve().parents[1]
 
 def comanip(*args, timeout=300, **kwargs):
     return subprocess.run([*COMANIP, *args], capture_output=True, text=True, timeout=timeout, **kwargs)
+
+
+FIGURE_NAMES = ("fig6_estimation.png", "fig7_displacement.png", "fig8_human_force.png", "mass_and_amplification.png")
+
+
+def caption_of(png):
+    """A figure's caption: the Description text of the PNG ``comanip run`` wrote."""
+    from PIL import Image
+
+    with Image.open(png) as image:
+        return image.text["Description"]
 
 
 def strict_json(path):
@@ -155,6 +167,11 @@ def test_short_run_writes_every_file_and_its_provenance(fmus, tmp_path):
     assert es_params["Controller.delay_steps"]["value"] == 0  # the master's: Gauss-Seidel, controller before plant
     assert es_params["Plant.m_final"]["source"].endswith("paper.ssv")
     assert len(es_params) == len(PLANT_PARAMETERS) + len(HUMAN_PARAMETERS) + len(CONTROLLER_PARAMETERS)  # all
+    for name in FIGURE_NAMES:  # every caption names the change; the master's host delay goes with the scheme
+        caption = caption_of(tmp_path / name)
+        assert caption.endswith("Run: gauss-seidel scheme (the master's host delay Controller.delay_steps = 0); "
+                                "modes es, baseline; h = 0.0001 s, 0.2 s; parameters off the FMUs' defaults: "
+                                "Controller.Phi = 2.5."), (name, caption)
 
 
 def test_step_moves_the_controllers_h_with_it(fmus, tmp_path):
@@ -419,6 +436,21 @@ def test_real_time_run_is_paced(fmus, tmp_path):
     assert m["wall_time_s"] >= 500 * 1e-4  # paced: step k starts at its deadline k h; the run ends at n h
 
 
+def test_a_paced_run_whose_steps_run_late_says_so_with_the_load(fmus, tmp_path):
+    """h = 10 us: three pythonfmu FMUs cannot step that fast on any machine, so more than 1 % of the steps start
+    more than a tenth of h late; the console and metrics.json say so, with the machine's load."""
+    out = comanip("run", "--stop-time", "0.005", "--step", "1e-5", "--mode", "es", "--no-plots", "--real-time",
+                  "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    m = strict_json(tmp_path / "metrics.json")["es"]
+    assert m["lateness_p99_s"] > 1e-6 and m["steps"] == 500
+    load = m["machine_load"]
+    assert load["cpus"] == os.cpu_count() and len(load["load_average_before"]) == 3, load
+    (note,) = [n for n in m["real_time_notes"] if n.startswith("more than 1% of the 500 steps")]
+    assert f"load average {load['load_average_before'][0]:.2f} before the run" in note, note
+    assert f"es: real time: note: {note}" in out.stdout.splitlines()
+
+
 def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):
     import io
 
@@ -438,6 +470,27 @@ def test_progress_bar_and_status_lines_only_on_a_terminal(fmus, tmp_path):
     run = OnATerminal("run", "--mode", "es", "--stop-time", "0.05", "--out", str(tmp_path))
     status, _, err = run.finish()
     assert status == 0 and "es: loading the FMUs ..." in err and "drawing the figures ..." in err, err
+    for name in FIGURE_NAMES:  # nothing changed: the paper scenario
+        assert caption_of(tmp_path / name).endswith("Run: the paper scenario (no parameter changed); gauss-seidel "
+                                                    "scheme (the master's host delay Controller.delay_steps = 0); "
+                                                    "modes es; h = 0.0001 s, 0.05 s."), name
+
+
+def test_the_first_run_says_which_fmu_it_builds_one_line_each(tmp_path):
+    """An empty FMU folder (a first run): on a terminal a line per FMU as it is built, with its duration; a second
+    run builds nothing and says nothing of it."""
+    env = {**os.environ, "COMANIP_FMU_DIR": str(tmp_path / "fmus")}
+    first = OnATerminal("run", "--mode", "es", "--stop-time", "0.01", "--no-plots", "--out", str(tmp_path / "a"),
+                        env=env)
+    status, _, err = first.finish()
+    built = re.findall(r"building (\w+) \(FMI 2\.0\) into (\S+) \.\.\. \d+\.\d s", err)
+    assert status == 0 and sorted(n for n, _ in built) == sorted(FMU_SPECS), err
+    assert {folder for _, folder in built} == {str(tmp_path / "fmus")}
+    assert sorted(p.name for p in (tmp_path / "fmus").glob("*.fmu")) == sorted(f"{n}.fmu" for n in FMU_SPECS)
+    again = OnATerminal("run", "--mode", "es", "--stop-time", "0.01", "--no-plots", "--out", str(tmp_path / "b"),
+                        env=env)
+    status, _, err = again.finish()
+    assert status == 0 and "building" not in err and "es: loading the FMUs ..." in err, err
 
 
 def test_a_signal_after_the_simulation_keeps_the_modes_metrics(fmus, tmp_path, monkeypatch):

@@ -317,16 +317,32 @@ class Session:
             return self.out.write(name, data)
 
     def context(self):
-        """What was run, for the figures' captions: scheme, modes, every parameter off its FMU's default."""
-        changed = {}
+        """What was run, for the figures' captions: scheme, modes, every parameter the user or the system set off
+        its FMU's default.  The host delay the master applies belongs to the scheme, not to the parameters; the
+        repository's system with no parameter changed is the paper scenario."""
+        from ..fmu_build import _repository_system
+        from ..scenario.plan import HOST_DELAY_SOURCE
+
+        changed, delays = {}, {}
         for mode in self.plan.modes:
-            for key, value in non_default_values(self.plan, self.applied.get(mode, {})).items():
-                if key != self.plan.mode_key:
+            applied = self.applied.get(mode, {})
+            for key, value in non_default_values(self.plan, applied).items():
+                if applied[key]["source"] == HOST_DELAY_SOURCE:
+                    delays[key] = value
+                elif key != self.plan.mode_key:
                     changed[key] = value
-        parts = [f"{self.plan.scheme} scheme", "modes " + ", ".join(self.plan.modes),
+        scheme = f"{self.plan.scheme} scheme"
+        if delays:
+            scheme += f" (the master's host delay {', '.join(f'{k} = {_short(v)}' for k, v in sorted(delays.items()))})"
+        parts = [scheme, "modes " + ", ".join(self.plan.modes),
                  f"h = {self.plan.step:g} s, {self.plan.stop - self.plan.start:g} s"]
-        parts.append("parameters off the FMUs' defaults: " + (", ".join(f"{k} = {_short(v)}" for k, v in
-                                                                       sorted(changed.items())) or "none"))
+        if changed:
+            parts.append("parameters off the FMUs' defaults: " + ", ".join(f"{k} = {_short(v)}" for k, v in
+                                                                         sorted(changed.items())))
+        elif _repository_system(self.plan.system.base_dir):
+            parts.insert(0, "the paper scenario (no parameter changed)")
+        else:
+            parts.append("parameters off the FMUs' defaults: none")
         return "; ".join(parts)
 
     def cycle_settings(self, mode):
@@ -365,12 +381,18 @@ class Session:
         options = master_options(plan, mode, progress=self.report.progress(mode), **self.runtime)
         self.report.busy(f"{mode}: loading the FMUs ...")
 
+        from ..cosim.machine_load import MachineLoad, late_note
+
+        machine = []  # the load before and during a paced run (MachineLoad), once set-up has succeeded
+
         def loaded(sim):
             self.stops.check()
             if self.out is not None:
                 self.out.begin()
             self.applied[mode] = plan.applied(mode, getattr(sim, "applied_delays", {}))
             self.write_metrics("running")
+            if self.runtime.get("real_time"):
+                machine.append(MachineLoad())
 
         def finished(result):
             result.info["real_time"] = bool(self.runtime.get("real_time"))
@@ -378,6 +400,11 @@ class Session:
             self.results[mode] = result
             with self.stops.shielded():  # a signal now must not lose the numbers of a finished simulation
                 m = run_metrics(result, self.values(mode), every_step=plan.every == 1)
+                if machine:
+                    m["machine_load"] = machine[0].finish()
+                    note = late_note(m, plan.step, m["machine_load"])
+                    if note is not None:
+                        m["real_time_notes"] = [*m.get("real_time_notes", []), note]
                 self.metrics[mode] = m
                 self.modes[mode] = {"status": "complete", "file": plan.csv_names[mode] if self.out else None, **m}
                 self.write_metrics("running")
