@@ -29,8 +29,10 @@ from ..errors import INTERRUPTED, PARAMETER, SETUP, SimulationError
 from ..fmi_version import FMI3_CALLS, fmi_major, read_description
 from ..system.rules import arrow, connection_problems
 from ..system.ssd import Connector
+from .compiled import Unsupported, compiled_loop
 from .engine import compile_loop
 from .fmu_messages import FmuMessage, failure
+from .loop_build import choose_loop, library, say_once
 from .realtime import RealTime
 from .results import Result
 
@@ -54,6 +56,7 @@ class MasterOptions:
     cpu: int = None  # real time: pin the process to this CPU (os.sched_setaffinity)
     rt_priority: int = None  # real time: SCHED_FIFO with this priority (1..99) where permitted
     progress: object = None  # callable(k, n) called every ~1 % of the run
+    loop: str = None  # python | compiled (default: compiled where every FMU is native; docs/design.md)
     parameters: dict = field(default_factory=dict)  # {'Component.name': value} over the system's
 
 
@@ -630,7 +633,7 @@ class CoSimulation:
         data[rows, 0] = t0 + k * h
         info = {"steps": k, "wall_time_s": wall, "h": h, "scheme": self.scheme,
                 "real_time_factor": (k * h) / wall if wall > 0 else float("inf"), "complete": error is None,
-                "zero_copy_inputs": list(self.zero_copy)}
+                "zero_copy_inputs": list(self.zero_copy), "loop": self.loop, "loop_reason": self.loop_reason}
         if rt is not None:
             info.update(rt.summary(k))
             self.lateness_s = rt.lateness(k)
@@ -656,8 +659,8 @@ class CoSimulation:
                     values += inst.out_val[kind][:]
         return values
 
-    def _compile_loop(self, every, pace):
-        """The generated step loop (``engine``) for this system, scheme and options; (loop, its bound names)."""
+    def _loop_plan(self):
+        """(plan, arrays, fmi3) of the step: ``engine.loop_source``'s plan, the names it binds, the FMI 3.0 indices."""
         plan, arrays, fmi3 = [], {}, []
         for i, inst in enumerate(self.order):
             comp = ctypes.c_void_p(inst.component)
@@ -693,17 +696,41 @@ class CoSimulation:
                 arrays[f"nout_{i}_{kind}"] = ctypes.c_size_t(len(inst.out_val[kind]))
                 arrays[f"outval_{i}_{kind}"] = inst.out_val[kind]
             plan.append((inst.name, copies, list(inst.in_val), list(inst.out_val)))
+        return plan, arrays, fmi3
+
+    def _compile_loop(self, every, pace):
+        """The step loop for this system, scheme and options; (loop, its bound names).
+
+        The compiled loop (``compiled``) where ``choose_loop`` says so, else the generated Python loop
+        (``engine``); ``self.loop`` and ``self.loop_reason`` say which ran and why.
+        """
+        plan, arrays, fmi3 = self._loop_plan()
         n = self.n_steps
         progress = self.options.progress
+        progress_every = max(1, n // 100) if progress is not None else 0
         bound = {"t0": self.t0, "h": self.h, "ch": ctypes.c_double(self.h), "stop": [], "n_steps": n,
                  "progress": progress, "big": self.outputs, "row_bytes": ctypes.sizeof(self.outputs),
                  "row_stride": 8 * len(self.columns), "row_values": self._row_values, "rows_out": []}
         if pace:
             bound.update(RealTime.bound(self.h, n))
-        loop, self.loop_source = compile_loop(plan, arrays, self.scheme == "jacobi", pace, every,
-                                              max(1, n // 100) if progress is not None else 0, bound,
-                                              self.contiguous, fmi3)
+        self.loop, self.loop_reason = choose_loop(self.options.loop, self.order)
+        if self.loop == "compiled":
+            lib, why = library()
+            try:
+                if lib is None:
+                    raise Unsupported(why)
+                loop = compiled_loop(lib, plan, arrays, self.scheme == "jacobi", fmi3, bound, every,
+                                     progress_every, pace, self.contiguous)
+                self.loop_source = None
+                return loop, bound
+            except Unsupported as exc:
+                self.loop, self.loop_reason = "python", f"the compiled loop cannot run it: {exc}"
+                if lib is None:
+                    say_once(f"note: {exc}: the Python loop runs")
+        loop, self.loop_source = compile_loop(plan, arrays, self.scheme == "jacobi", pace, every, progress_every,
+                                              bound, self.contiguous, fmi3)
         return loop, loop.__globals__  # the live names (the real-time schedule's start is set there)
+
     # ---------------------------------------------------------------- teardown
     def close(self):
         """Terminate and free every instance (results must already be on disk)."""

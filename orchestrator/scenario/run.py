@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from .plan import MODES, PYTHON_NAMES, RunRequest, make_plan
 from .system import open_system
 
+LOOPS = ("python", "compiled")  # the master's step loops (cosim.compiled, cosim.engine)
+
 __all__ = ["Outcome", "simulate", "master_options", "cycle_settings", "run_metrics", "run_mode"]
 
 
@@ -74,14 +76,16 @@ class Outcome:
 
 
 def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv=(), parameters=None,
-             output_every=None, native=False):
+             output_every=None, native=False, loop=None):
     """Co-simulate a system (default: the paper scenario) and return its ``Outcome``.
 
     ssp: an .ssp archive or .ssd file; mode: 'es', 'baseline' or 'both'; stop_time, step [s];
     scheme: 'gauss-seidel' or 'jacobi'; ssv: parameter set files; parameters: {'Component.name':
     value} over the system's and the files'.  Values are checked as ``comanip run`` checks them.
     native: True for the native C twins of comanip's FMUs, or the component names that take theirs
-    (docs/native-twins.md; comanip's own system only).
+    (docs/native-twins.md; comanip's own system only).  loop: 'python' or 'compiled', the master's step loop
+    (default: compiled where every FMU is native; docs/design.md, "The stepping loop"); each result's
+    ``info["loop"]`` names the loop that ran.
     """
     from ..errors import UserError
     from . import arguments as a
@@ -90,6 +94,8 @@ def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv
         raise UserError(f"mode={mode!r}: 'es', 'baseline' or 'both'")
     if scheme is not None and not isinstance(scheme, str):
         raise UserError(f"scheme={scheme!r}: 'gauss-seidel' or 'jacobi'")
+    if loop not in (None, *LOOPS):
+        raise UserError(f"loop={loop!r}: 'python' or 'compiled'")
     request = RunRequest(mode=mode, stop_time=a.real_number("stop_time", stop_time), step=a.real_number("step", step),
                          scheme=scheme, ssv=a.paths("ssv", ssv),
                          parameters=a.parameter_values("parameters", parameters),
@@ -99,7 +105,7 @@ def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv
         plan = make_plan(request, opened)
         outcome = Outcome(plan)
         for m in plan.modes:
-            result, applied = run_mode(plan, m)
+            result, applied = run_mode(plan, m, loop=loop)
             values = {k: a["value"] for k, a in applied.items()}
             outcome.results[m], outcome.applied[m] = result, applied
             outcome.metrics[m] = run_metrics(result, values, every_step=plan.every == 1)
