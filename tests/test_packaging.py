@@ -76,7 +76,8 @@ def test_the_wheel_adds_one_import_name_and_carries_the_package_data(dists):
     assert {t for t in tops if not t.endswith(".dist-info")} == {"comanip"}, sorted(tops)
     for data in ("comanip/fmus/comanip_controller.py", "comanip/fmus/comanip_fmu_support.py",
                  "comanip/fmus/native/fmi2_api.c", "comanip/fmus/native/fmi2_shim.h", "comanip/ssp/comanip.ssd",
-                 "comanip/ssp/paper.ssv", "comanip/plant/faults.py", "comanip/orchestrator/scenario/plan.py"):
+                 "comanip/ssp/paper.ssv", "comanip/plant/faults.py", "comanip/orchestrator/scenario/plan.py",
+                 "comanip/orchestrator/cosim/c/stepping_loop.c", "comanip/orchestrator/cosim/c/stepping_loop.h"):
         assert data in names, data
 
 

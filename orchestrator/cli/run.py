@@ -60,6 +60,7 @@ def add_parser(sub, name, help_text):
     p.add_argument("--hil", action="store_true",
                    help="run ssp/comanip-hil.ssd: the controller through the HIL bridge (needs comanip target)")
     add_native_option(p)
+    add_loop_option(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/)")
     p.add_argument("--output-file", type=Path, default=None, metavar="FILE",
                    help="the CSV of a single mode (fmpy's name); metrics.json and figures go beside it")
@@ -87,6 +88,13 @@ def add_native_option(p):
     p.add_argument("--native", nargs="*", action="extend", default=None, metavar="COMPONENT",
                    help="the native C twins of comanip's FMUs (docs/native-twins.md) instead of the pythonfmu ones: "
                         "for every component, or only those named (e.g. --native Controller)")
+
+
+def add_loop_option(p):
+    """``--loop python|compiled``: the master's step loop (docs/design.md, "The stepping loop")."""
+    p.add_argument("--loop", choices=("python", "compiled"), default=None,
+                   help="the master's step loop: compiled (C) or python (default: compiled where every FMU is "
+                        "native, else python; metrics.json's provenance names the loop that ran)")
 
 
 def native_of(args):
@@ -368,7 +376,8 @@ class Session:
 
         plan, args = self.plan, self.args
         options = master_options(plan, mode, real_time=args.real_time, progress=Progress(mode),
-                                 late_budget=args.late_budget, cpu=args.cpu, rt_priority=args.rt_priority)
+                                 late_budget=args.late_budget, cpu=args.cpu, rt_priority=args.rt_priority,
+                                 loop=getattr(args, "loop", None))
         busy(f"{mode}: loading the FMUs ...")
         try:
             with self.stops.shielded():
@@ -382,6 +391,7 @@ class Session:
             self.stops.check()
             self.out.begin()
             self.applied[mode] = plan.applied(mode, getattr(sim, "applied_delays", {}))
+            self.provenance.setdefault("loop", {})[mode] = sim.loop_record()
             self.write_metrics("running")
             try:
                 result = sim.run()

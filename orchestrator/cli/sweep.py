@@ -36,6 +36,8 @@ def add_parser(sub, name, help_text):
     g.add_argument("--ssp", type=Path, default=None, metavar="FILE", help="this .ssp or .ssd instead of the spec's")
     g.add_argument("--native", action="store_true",
                    help="comanip's own system with the native C twins of its FMUs (docs/native-twins.md)")
+    g.add_argument("--loop", choices=("python", "compiled"), default=None,
+                   help="the master's step loop (default: the spec's loop, else compiled where every FMU is native)")
     g.add_argument("--ssv", action="append", default=[], type=Path, metavar="FILE",
                    help="apply this parameter set after the spec's (repeatable)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar (it shows on a terminal only)")
@@ -98,7 +100,7 @@ def _sweep(args):
         raise UserError(f"--ssp {args.ssp}: no such file")
     options = SweepOptions(table=table, csv=args.csv, resume=args.resume, overwrite=args.overwrite,
                            workers=args.workers, scheduler=args.scheduler, in_process=args.in_process,
-                           native=args.native,
+                           native=args.native, loop=args.loop,
                            recycle_after=DEFAULT_RECYCLE_AFTER if args.recycle_after is None else args.recycle_after,
                            progress=False if args.no_progress else None, ssp=args.ssp, ssv=args.ssv)
     try:

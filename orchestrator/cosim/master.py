@@ -29,7 +29,7 @@ from ..errors import INTERRUPTED, PARAMETER, SETUP, SimulationError
 from ..fmi_version import FMI3_CALLS, fmi_major, read_description
 from ..system.rules import arrow, connection_problems
 from ..system.ssd import Connector
-from .compiled import Unsupported, compiled_loop
+from .compiled import Unsupported, compiled_loop, operations
 from .engine import compile_loop
 from .fmu_messages import FmuMessage, failure
 from .loop_build import choose_loop, library, say_once
@@ -373,6 +373,33 @@ class CoSimulation:
         self._allocate()
         self._build_transfers()
         self._initialise()
+        self.loop, self.loop_reason = self._decide_loop()
+
+    def _decide_loop(self):
+        """(loop, reason): "compiled" or "python" for this system (docs/design.md, "The stepping loop").
+
+        ``choose_loop``'s rule, then whether the compiled loop is built here (else said once) and steps this
+        system (every output Real, factor/offset transfers on Reals only).
+        """
+        loop, reason = choose_loop(self.options.loop, self.order)
+        if loop != "compiled":
+            return loop, reason
+        lib, why = library()
+        if lib is None:
+            say_once(f"note: the compiled loop is not available ({why}): the Python loop runs")
+            return "python", f"the compiled loop is not available here: {why}"
+        plan, arrays, fmi3 = self._loop_plan()
+        try:
+            if not self.contiguous:
+                raise Unsupported("outputs that are not Real (a row built value by value)")
+            operations(plan, arrays, self.scheme == "jacobi", fmi3)
+        except Unsupported as exc:
+            return "python", f"the compiled loop does not step {exc}"
+        return loop, reason
+
+    def loop_record(self):
+        """metrics.json's provenance of the step loop: {"loop": "compiled" | "python", "why": ...}."""
+        return {"loop": self.loop, "why": self.loop_reason}
 
     def _allocate(self):
         """One array for every Real output of the system, in the result's column order (SSD order).
@@ -701,8 +728,8 @@ class CoSimulation:
     def _compile_loop(self, every, pace):
         """The step loop for this system, scheme and options; (loop, its bound names).
 
-        The compiled loop (``compiled``) where ``choose_loop`` says so, else the generated Python loop
-        (``engine``); ``self.loop`` and ``self.loop_reason`` say which ran and why.
+        The compiled loop (``compiled``) where ``_decide_loop`` chose it, else the generated Python loop
+        (``engine``); ``self.loop`` and ``self.loop_reason`` say which runs and why.
         """
         plan, arrays, fmi3 = self._loop_plan()
         n = self.n_steps
@@ -713,20 +740,10 @@ class CoSimulation:
                  "row_stride": 8 * len(self.columns), "row_values": self._row_values, "rows_out": []}
         if pace:
             bound.update(RealTime.bound(self.h, n))
-        self.loop, self.loop_reason = choose_loop(self.options.loop, self.order)
         if self.loop == "compiled":
-            lib, why = library()
-            try:
-                if lib is None:
-                    raise Unsupported(why)
-                loop = compiled_loop(lib, plan, arrays, self.scheme == "jacobi", fmi3, bound, every,
-                                     progress_every, pace, self.contiguous)
-                self.loop_source = None
-                return loop, bound
-            except Unsupported as exc:
-                self.loop, self.loop_reason = "python", f"the compiled loop cannot run it: {exc}"
-                if lib is None:
-                    say_once(f"note: {exc}: the Python loop runs")
+            self.loop_source = None
+            return compiled_loop(library()[0], plan, arrays, self.scheme == "jacobi", fmi3, bound, every,
+                                 progress_every, pace, self.contiguous), bound
         loop, self.loop_source = compile_loop(plan, arrays, self.scheme == "jacobi", pace, every, progress_every,
                                               bound, self.contiguous, fmi3)
         return loop, loop.__globals__  # the live names (the real-time schedule's start is set there)

@@ -84,6 +84,7 @@ class SweepOptions:
     scheduler: str = None  # tcp://HOST:PORT of an existing cluster
     in_process: bool = False  # the in-process closed loop instead of the FMUs
     native: bool = False  # the native C twins of comanip's FMUs (docs/native-twins.md)
+    loop: str = None  # the master's step loop, python | compiled (None: the spec's, else compiled where all native)
     recycle_after: int = DEFAULT_RECYCLE_AFTER  # 0: never
     progress: bool = None  # None: on a terminal only
     ssp: Path = None  # overrides the spec's system
@@ -195,7 +196,8 @@ def prepare(spec, options):
             if "Controller" in system.components and "Controller.mode" not in spec.fixed:
                 params["Controller.mode"] = MODES[run_settings["mode"]]
             tasks.append({"point": i, "params": params, "scheme": run_settings["scheme"], "stop_time": stop,
-                          "step": step, "in_process": options.in_process, "floquet": floquet})
+                          "step": step, "in_process": options.in_process, "floquet": floquet,
+                          "loop": options.loop or spec.loop})
             inputs.append({**point, **{t: assigned[t] for t in derived}})
         units = _units(spec, input_columns, variables)
         extra = {"in_process": options.in_process, "system": str(system_path), "ssv": [str(s) for s in options.ssv]}
@@ -208,7 +210,8 @@ def prepare(spec, options):
     meta = {"fingerprint": fingerprint, "spec_path": str(spec.path), "spec": spec.text, "system": str(system_path),
             "points": len(tasks), "axes": [a.name for a in spec.axes], "inputs": input_columns, "units": units,
             "settings": {"mode": spec.mode, "scheme": spec.scheme, "stop_time": stop, "step": step,
-                         "in_process": options.in_process, "native": options.native},
+                         "in_process": options.in_process, "native": options.native,
+                         "loop": options.loop or spec.loop},
             "fixed": spec.fixed, "base": {k: v for k, v in base.items() if isinstance(v, (int, float, str))},
             "classes": {"names": list(CLASSES), "rule": RULE}}
     return Plan(spec, tasks, inputs, input_columns, fingerprint, meta, digest, payload)

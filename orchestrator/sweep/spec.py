@@ -28,7 +28,8 @@ SCHEMES = ("gauss-seidel", "jacobi")
 SETTING_AXES = {"mode": tuple(MODES), "scheme": SCHEMES}  # axes over a run setting, not a parameter
 MAX_POINTS = 1_000_000
 MAX_SPEC_BYTES = 16 * 2**20
-TOP_KEYS = {"system", "ssv", "mode", "scheme", "stop_time", "step", "fixed", "axis", "sampling"}
+TOP_KEYS = {"system", "ssv", "mode", "scheme", "stop_time", "step", "fixed", "axis", "sampling", "loop"}
+LOOPS = ("python", "compiled")  # the master's step loops (docs/design.md, "The stepping loop")
 AXIS_KEYS = {"name", "values", "grid", "range", "scale", "set", "description"}
 GRID_KEYS = {"start", "stop", "num", "spacing"}
 SAMPLING_KEYS = {"method", "n", "seed"}
@@ -98,6 +99,7 @@ class Spec:
     scheme: str = "gauss-seidel"
     stop_time: float = None  # s (None: the system's)
     step: float = None  # s (None: the system's)
+    loop: str = None  # python | compiled (None: compiled where every FMU is native); the results are the same bits
     fixed: dict = field(default_factory=dict)
     axes: list = field(default_factory=list)
     method: str = None  # sampling: lhs | random
@@ -257,6 +259,9 @@ def parse_spec(text, path=Path("spec.toml")):
     spec.scheme = data.get("scheme", "gauss-seidel")
     if spec.scheme not in SCHEMES:
         raise SpecError(f"{where}: scheme = {spec.scheme!r}: allowed {', '.join(SCHEMES)}")
+    spec.loop = data.get("loop")
+    if spec.loop is not None and spec.loop not in LOOPS:
+        raise SpecError(f"{where}: loop = {spec.loop!r}: allowed {', '.join(LOOPS)}")
     for key in ("stop_time", "step"):
         if key in data:
             v = _number(data[key], f"{where}: {key}")

@@ -149,7 +149,7 @@ def _simulate(task, params):
     sim = None
     try:
         sim = CoSimulation(system, MasterOptions(step_size=task["step"], stop_time=task["stop_time"],
-                                                 scheme=task["scheme"], parameters=params))
+                                                 scheme=task["scheme"], parameters=params, loop=task.get("loop")))
         return sim.run()
     finally:
         if sim is not None:
