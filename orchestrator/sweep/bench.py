@@ -51,11 +51,12 @@ def _cpu():
     return t.user + t.system
 
 
-def measure(workers, points, stop_time, in_process, folder, native=False):
-    """One sweep of ``points`` copies of the paper scenario on ``workers`` workers (``native``: the C twins)."""
+def measure(workers, points, stop_time, in_process, folder, native=False, loop=None):
+    """One sweep of ``points`` copies of the paper scenario on ``workers`` workers (``native``: the C twins;
+    ``loop``: the master's step loop, python or compiled, None: its default)."""
     spec = _spec(points, stop_time, folder)
     options = SweepOptions(table=Path(folder) / f"bench{workers}.parquet", workers=workers, in_process=in_process,
-                           native=native, recycle_after=0, progress=False, stream=open(os.devnull, "w"))
+                           native=native, loop=loop, recycle_after=0, progress=False, stream=open(os.devnull, "w"))
     plan = prepare(spec, options)
     marks = {"begin": time.perf_counter()}
     rows = []
