@@ -14,6 +14,9 @@
 #include <signal.h>
 #include <string.h>
 #include <time.h>
+#if defined(__linux__)
+#include <sys/prctl.h>
+#endif
 
 typedef int (*fmi2_set_t)(void *, const unsigned int *, size_t, const void *);
 typedef int (*fmi2_get_t)(void *, const unsigned int *, size_t, void *);
@@ -97,7 +100,7 @@ static double wait_until(double due, int64_t spin_ns)
     return now;
 }
 
-int comanip_loop_run(const cl_op *ops, size_t n_ops, cl_run *run, int64_t k_from, int64_t k_to, int last)
+static int step_loop(const cl_op *ops, size_t n_ops, cl_run *run, int64_t k_from, int64_t k_to, int last)
 {
     const double t0 = run->t0, h = run->h;
     const int64_t every = run->record_every;
@@ -161,4 +164,22 @@ int comanip_loop_run(const cl_op *ops, size_t n_ops, cl_run *run, int64_t k_from
     run->k = k_to;
     run->rec = rec;
     return CL_DONE;
+}
+
+/* Paced, the thread's timer slack is 1 ns while it steps (Linux: 50 us by default, which clock_nanosleep adds
+ * to every wake-up: most steps would start that late); restored on return. */
+int comanip_loop_run(const cl_op *ops, size_t n_ops, cl_run *run, int64_t k_from, int64_t k_to, int last)
+{
+    int outcome;
+#if defined(__linux__) && defined(PR_SET_TIMERSLACK)
+    int slack = run->pace ? prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0) : -1;
+    if (slack > 0)
+        prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
+#endif
+    outcome = step_loop(ops, n_ops, run, k_from, k_to, last);
+#if defined(__linux__) && defined(PR_SET_TIMERSLACK)
+    if (slack > 0)
+        prctl(PR_SET_TIMERSLACK, (unsigned long)slack, 0, 0, 0);
+#endif
+    return outcome;
 }

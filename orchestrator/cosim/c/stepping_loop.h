@@ -20,12 +20,14 @@ enum cl_opcode {
 
 enum cl_outcome { CL_DONE = 0, CL_STOPPED = 1, CL_FAILED = 2 };
 
+typedef void (*cl_fn)(void); /* an FMI function (the generic function pointer), cast to its own type where called */
+
 typedef struct {
     int32_t op;    /* cl_opcode */
     int32_t fmi3;  /* 1: the FMI 3.0 signature (the values' count again; doStep's four results) */
     int32_t where; /* a failure's index into the caller's list of "Component call" */
     int32_t unused;
-    void *fn;      /* the FMU's C function */
+    cl_fn fn;      /* the FMU's C function */
     void *comp;    /* its fmi2Component / fmi3Instance */
     void *dst;
     const void *src;
