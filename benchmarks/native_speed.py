@@ -99,7 +99,7 @@ def _sweep_rate(points, stop_time, native):
 def _paced(system, stop_time):
     from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions
 
-    with CoSimulation(system, MasterOptions(stop_time=stop_time, real_time=True)) as sim:
+    with CoSimulation(system, MasterOptions(stop_time=stop_time, real_time=True, loop="python")) as sim:
         info = sim.run().info
     return info
 
@@ -127,7 +127,7 @@ def main(argv=None):
     print(f"paper scenario (E/S), {stop:g} s simulated, h = 0.1 ms, {steps} macro steps, Gauss-Seidel")
 
     py_cpu, py_wall = _master(python, stop, "gauss-seidel", args.repeat)
-    nat_cpu, nat_wall = _master(native, stop, "gauss-seidel", args.repeat)
+    nat_cpu, nat_wall = _master(native, stop, "gauss-seidel", args.repeat, loop="python")  # compiled_loop.py: C
     print(f"  pythonfmu FMUs through the master {py_cpu:7.2f} µs CPU per step (wall {py_wall:.2f} µs)")
     print(f"  native FMUs through the master    {nat_cpu:7.2f} µs CPU per step (wall {nat_wall:.2f} µs: "
           f"{nat_wall * steps * 1e-6:.3f} s for {stop:g} s, real-time factor {stop / (nat_wall * steps * 1e-6):.1f})")

@@ -56,13 +56,14 @@ def _median(pairs):
     return statistics.median(p[0] for p in pairs), statistics.median(p[1] for p in pairs)
 
 
-def _master(system, stop_time, scheme, repeat):
+def _master(system, stop_time, scheme, repeat, loop=None):
+    """(CPU, wall) µs per step of the master's run, medians; ``loop``: python or compiled (None: the default)."""
     from .master import CoSimulation, MasterOptions
 
     steps = int(round(stop_time / H))
     runs = []
     for _ in range(repeat):
-        with CoSimulation(system, MasterOptions(stop_time=stop_time, scheme=scheme)) as sim:
+        with CoSimulation(system, MasterOptions(stop_time=stop_time, scheme=scheme, loop=loop)) as sim:
             runs.append(_cpu_us(sim.run, steps))
     return _median(runs)
 
@@ -73,7 +74,7 @@ def _bookkeeping(system, stop_time):
 
     noop = ctypes.PYFUNCTYPE(ctypes.c_int)(ctypes.cast(ctypes.pythonapi.Py_IsInitialized, ctypes.c_void_p).value)
     steps = int(round(stop_time / H))
-    with CoSimulation(system, MasterOptions(stop_time=stop_time)) as sim:
+    with CoSimulation(system, MasterOptions(stop_time=stop_time, loop="python")) as sim:  # the generated loop
         loop, names = sim._compile_loop(1, False)
         calls = [k for k in names if k.split("_")[0] in ("set", "get", "step") and k[-1] != "s"]
         for k in calls:
