@@ -7,12 +7,14 @@ Prints the machine, its load average (before each figure and after) and the date
 (E/S, h = 0.1 ms, Gauss-Seidel) over the native FMUs (FMI 2.0):
 
 * µs per macro step (the stepping alone, ``info["wall_time_s"]``; and CPU) and the real-time factor: the
-  Python loop (``--loop python``), the compiled loop, their ratio (target: 10 s in < 0.1 s, <= 1 µs per step,
+  Python loop (``--loop python``), the compiled loop (and its own share: the table with no-op FMI calls), the
+  time to write the run's CSV, their ratio (target: 10 s in < 0.1 s, <= 1 µs per step,
   >= 6x); libcosim (libcosimpy) on the same packed .ssp;
 * the whole ``comanip run --native --no-plots --mode es`` (a process: imports, loading, stepping, the CSV), per loop;
 * sweep points per second on one worker, compiled beside Python;
 * ``--real-time`` lateness (share of steps late by more than 10 % of h, p99.9, max), the Python loop beside the
-  compiled loop (sleeping to the deadline, and sleeping to 50 µs before it then spinning), idle and with two
+  compiled loop (sleeping to the deadline; sleeping to 50 µs before it, then spinning; spinning all the time, as
+  the Python loop does at h = 0.1 ms), idle and with two
   busy processes (``python -c 'while 1: pass'`` x2, started and stopped here).
 
 Figures depend on the machine and its load (printed); nothing here is asserted.
@@ -48,7 +50,7 @@ def _native_system():
 
 
 def _stepping(system, stop_time, loop, repeat):
-    """(wall µs per step of the stepping, CPU µs per step of the run call, the loop that ran): medians."""
+    """(wall µs per step of the stepping, CPU µs per step of the run call, the loop that ran, the last Result)."""
     from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions
 
     steps = int(round(stop_time / H))
@@ -56,11 +58,41 @@ def _stepping(system, stop_time, loop, repeat):
     for _ in range(repeat):
         with CoSimulation(system, MasterOptions(stop_time=stop_time, loop=loop)) as sim:
             c0 = time.process_time()
-            info = sim.run().info
+            result = sim.run()
+            info = result.info
             cpus.append((time.process_time() - c0) * 1e6 / steps)
             walls.append(info["wall_time_s"] * 1e6 / steps)
             ran = info["loop"]
-    return statistics.median(walls), statistics.median(cpus), ran
+    return statistics.median(walls), statistics.median(cpus), ran, result
+
+
+def _own_cost(system, stop_time):
+    """Wall µs per step of the compiled loop itself: the same table with every FMI call a no-op C function."""
+    import ctypes
+
+    from comanip.orchestrator.cosim.master import CoSimulation, MasterOptions
+
+    noop = ctypes.PYFUNCTYPE(ctypes.c_int)(ctypes.cast(ctypes.pythonapi.Py_IsInitialized, ctypes.c_void_p).value)
+    steps = int(round(stop_time / H))
+    with CoSimulation(system, MasterOptions(stop_time=stop_time, loop="compiled")) as sim:
+        plan, arrays, fmi3 = sim._loop_plan()
+        for name in list(arrays):
+            if name.split("_")[0] in ("set", "get", "step"):
+                arrays[name] = noop  # returns 1 (a warning, not a failure), ignores its arguments
+        sim._loop_plan = lambda: (plan, arrays, fmi3)
+        loop, _ = sim._compile_loop(1, False)
+        data = np.zeros((steps + 2, len(sim.columns)))
+        t0 = time.perf_counter()
+        loop(0, steps, data.ctypes.data + 8)
+        return (time.perf_counter() - t0) * 1e6 / steps
+
+
+def _csv_seconds(result):
+    """Wall seconds of writing ``result`` as comanip run writes it (``Result.to_csv``), in a temporary folder."""
+    with tempfile.TemporaryDirectory(prefix="comanip_loopcsv_") as tmp:
+        t0 = time.perf_counter()
+        result.to_csv(os.path.join(tmp, "es.csv"))
+        return time.perf_counter() - t0
 
 
 def _cli_run(stop_time, loop):
@@ -138,11 +170,15 @@ def main(argv=None):
 
     figures = {}
     for loop in ("python", "compiled"):
-        wall, cpu, ran = _stepping(system, stop, loop, args.repeat)
+        wall, cpu, ran, result = _stepping(system, stop, loop, args.repeat)
         figures[loop] = wall
         print(f"  {ran:8} loop: {wall:6.3f} µs per step wall ({cpu:6.3f} µs CPU of the run call), "
               f"{wall * steps * 1e-6:.3f} s for {stop:g} s, real-time factor {stop / (wall * steps * 1e-6):,.0f}"
               f"   (load {_load()})")
+    print(f"  of the compiled step, the loop's own work (no-op FMI calls): {_own_cost(system, stop):.3f} µs   "
+          f"(load {_load()})")
+    print(f"  writing that run's CSV ({len(result)} rows, Result.to_csv): {_csv_seconds(result):.2f} s wall   "
+          f"(load {_load()})")
     print(f"  ratio python / compiled: {figures['python'] / figures['compiled']:.1f}   (target >= 6; compiled "
           "<= 1 µs per step)")
     if not args.no_libcosim:
@@ -175,10 +211,11 @@ def main(argv=None):
         for label, busy in (("no added load", None), ("two busy processes", Busy)):
             ctx = busy() if busy else _Nothing()
             with ctx:
-                for loop, spin in (("python", None), ("compiled", 0), ("compiled", 50_000)):
+                for loop, spin in (("python", None), ("compiled", 0), ("compiled", 50_000), ("compiled", 10 ** 9)):
                     info = _paced(system, rt, loop, spin or 0)
-                    how = "" if spin is None else (" (clock_nanosleep to the deadline)" if spin == 0 else
-                                                   f" (sleep to {spin // 1000} µs before, then spin)")
+                    how = ("" if spin is None else " (clock_nanosleep to the deadline)" if spin == 0 else
+                           " (spinning all the time, as the Python loop)" if spin >= 10 ** 9 else
+                           f" (sleep to {spin // 1000} µs before, then spin)")
                     print(f"    {label:18} {loop:8}{how:44}: late {info['late_10pct'] * 100:6.2f} %, p99.9 "
                           f"{info['lateness_p999_s'] * 1e6:8.1f} µs, max {info['lateness_max_s'] * 1e6:9.1f} µs, "
                           f"p50 {info['lateness_p50_s'] * 1e6:6.2f} µs   (load {_load()})")
