@@ -13,9 +13,9 @@ Prints the machine, its load average (before each figure and after) and the date
 * the whole ``comanip run --native --no-plots --mode es`` (a process: imports, loading, stepping, the CSV), per loop;
 * sweep points per second on one worker, compiled beside Python;
 * ``--real-time`` lateness (share of steps late by more than 10 % of h, p99.9, max), the Python loop beside the
-  compiled loop (sleeping to the deadline; sleeping to 50 µs before it, then spinning; spinning all the time, as
-  the Python loop does at h = 0.1 ms), idle and with two
-  busy processes (``python -c 'while 1: pass'`` x2, started and stopped here).
+  compiled loop (``--spin-us``: sleeping to the deadline; sleeping to 10 µs (the default) or 50 µs before it, then
+  spinning; spinning all the time, as the Python loop does at h = 0.1 ms), without and with two busy processes
+  (``python -c 'while 1: pass'`` x2, started and stopped here).
 
 Figures depend on the machine and its load (printed); nothing here is asserted.
 """
@@ -146,6 +146,9 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3, help="runs per stepping figure; medians printed (3)")
     parser.add_argument("--points", type=int, default=6, help="sweep points per loop (6)")
     parser.add_argument("--rt-stop-time", type=float, default=10.0, help="simulated (and wall) s per paced run (10)")
+    parser.add_argument("--spin-us", type=float, nargs="+", default=[0, 10, 50, 1e6], metavar="US",
+                        help="paced compiled runs: spin this long before each deadline after sleeping "
+                             "(0: sleep to it; 1e6: spin all the time) (0 10 50 1e6; the default of comanip run: 10)")
     parser.add_argument("--no-sweep", action="store_true")
     parser.add_argument("--no-real-time", action="store_true")
     parser.add_argument("--no-libcosim", action="store_true")
@@ -211,10 +214,10 @@ def main(argv=None):
         for label, busy in (("no added load", None), ("two busy processes", Busy)):
             ctx = busy() if busy else _Nothing()
             with ctx:
-                for loop, spin in (("python", None), ("compiled", 0), ("compiled", 50_000), ("compiled", 10 ** 9)):
+                for loop, spin in (("python", None), *(("compiled", int(us * 1000)) for us in args.spin_us)):
                     info = _paced(system, rt, loop, spin or 0)
                     how = ("" if spin is None else " (clock_nanosleep to the deadline)" if spin == 0 else
-                           " (spinning all the time, as the Python loop)" if spin >= 10 ** 9 else
+                           " (spinning all the time, as the Python loop)" if spin >= 10 ** 8 else
                            f" (sleep to {spin // 1000} µs before, then spin)")
                     print(f"    {label:18} {loop:8}{how:44}: late {info['late_10pct'] * 100:6.2f} %, p99.9 "
                           f"{info['lateness_p999_s'] * 1e6:8.1f} µs, max {info['lateness_max_s'] * 1e6:9.1f} µs, "

@@ -9,7 +9,8 @@ status, rec)``, so ``CoSimulation.run`` treats both alike: it returns to Python 
 while it steps and end the run after the step they arrive in, as the Python loop's handler does).
 
 With real time (``RealTime``) step k starts at its deadline on CLOCK_MONOTONIC (Python's perf_counter_ns on
-Linux): ``clock_nanosleep(TIMER_ABSTIME)`` to ``SPIN_NS`` before it, then a spin (docs/real-time.md).
+Linux): ``clock_nanosleep(TIMER_ABSTIME)`` to ``SPIN_NS`` before it, then a spin, with the thread's timer
+slack at 1 ns while it steps (docs/real-time.md).
 """
 
 import ctypes
@@ -21,8 +22,11 @@ __all__ = ["CL_ABI", "ClOp", "ClRun", "Unsupported", "operations", "compiled_loo
 CL_ABI = 1  # stepping_loop.h
 CL_COPY, CL_AFFINE, CL_SET, CL_STEP, CL_GET, CL_RECORD = range(6)
 CL_DONE, CL_STOPPED, CL_FAILED = range(3)
-# real time: sleep to this many ns before a deadline, then spin (benchmarks/compiled_loop.py measures 0 against it)
-SPIN_NS = int(os.environ.get("COMANIP_LOOP_SPIN_NS", "50000"))
+# real time: sleep (clock_nanosleep, absolute) to this many ns before a deadline, then spin.  Measured
+# (benchmarks/compiled_loop.py, docs/real-time.md): a wake-up comes ~10 us late here; spinning 5-15 us before the
+# deadline took the share of late steps from 44 % to 29-35 %, 30-50 us made it worse under load (the spinning
+# process loses its turn more often)
+SPIN_NS = int(os.environ.get("COMANIP_LOOP_SPIN_NS", "10000"))
 
 
 class ClOp(ctypes.Structure):
