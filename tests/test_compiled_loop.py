@@ -150,15 +150,39 @@ def test_twenty_drawn_scenarios_are_bit_for_bit_the_python_loop(compiled, native
         _same_bits(python, comp, label)
 
 
+# Controller.Phi = 10^6: the controller's torque leaves its bound within 20 ms (its doStep: fmi2Error); Human.K and
+# F_max = 10^300 in baseline: the plant's state diverges in its first step
+DIVERGING = {"controller": ("es", {"Controller.Phi": 1e6}),
+             "plant": ("baseline", {"Human.K": 1e300, "Human.F_max": 1e300})}
+
+
 @pytest.mark.parametrize("fmi", [2, 3], ids=["fmi2", "fmi3"])
 @pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
-def test_a_failing_do_step_is_reported_as_the_python_loop_reports_it(compiled, native_fmus, fmi, scheme):
-    # Phi = 10^6: the controller's torque leaves its bound within 20 ms and its doStep returns fmi2Error
-    failed = _compare(fmi, f"FMI {fmi}, {scheme}, diverging", stop_time=1.0, scheme=scheme,
-                      parameters={"Controller.Phi": 1e6})
+@pytest.mark.parametrize("which", sorted(DIVERGING))
+def test_a_failing_do_step_is_reported_as_the_python_loop_reports_it(compiled, native_fmus, fmi, scheme, which):
+    from comanip.orchestrator.scenario.plan import MODES
+
+    mode, params = DIVERGING[which]
+    failed = _compare(fmi, f"FMI {fmi}, {scheme}, {which} diverging", stop_time=1.0, scheme=scheme,
+                      parameters={**params, "Controller.mode": MODES[mode]})
     message, kind, call, time, partial = failed
-    assert (kind, call) == ("diverged", "fmi2DoStep") and "Controller: fmi2DoStep at t = " in message
-    assert 0 < time < 1.0 and len(partial) > 1
+    assert (kind, call) == ("diverged", "fmi2DoStep") and f"{which.capitalize()}: fmi2DoStep at t = " in message
+    assert 0 < time < 1.0 and len(partial) >= 1
+
+
+def test_a_failing_run_exits_as_the_python_loop_does(compiled, native_fmus, tmp_path):
+    mode, params = DIVERGING["plant"]
+    seen = {}
+    for loop in ("python", "compiled"):
+        out = tmp_path / loop
+        proc = _cli("run", "--native", "--loop", loop, "--mode", mode, "--stop-time", "0.1", "--no-plots",
+                    *(f"--set={k}={v!r}" for k, v in params.items()), "--out", str(out))
+        assert proc.returncode == 1, proc.stderr
+        m = strict_json(out / "metrics.json")
+        assert m["provenance"]["status"] == "failed" and m["provenance"]["loop"][mode]["loop"] == loop
+        seen[loop] = (proc.stderr.replace(str(out), "OUT"), (out / f"{mode}.partial.csv").read_bytes())
+    assert seen["python"] == seen["compiled"]
+    assert "comanip run: error: baseline: Plant: fmi2DoStep at t = 0.0001 s failed: " in seen["compiled"][0]
 
 
 def test_a_pythonfmu_fmu_among_them_runs_the_python_loop_and_says_why(compiled, native_fmus, fmus):
