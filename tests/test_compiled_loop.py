@@ -256,12 +256,17 @@ def test_a_signal_mid_run_ends_it_as_the_python_loop_does(compiled, native_fmus,
     assert re.search(r"interrupted (by SIGTERM )?at t = ", seen["compiled"])
 
 
-def test_sweep_spec_takes_a_loop_and_refuses_another(tmp_path):
+def test_sweep_spec_takes_a_loop_and_refuses_another(native_fmus, tmp_path):
     from comanip.orchestrator.sweep.spec import SpecError, load_spec
 
     spec = tmp_path / "s.toml"
     spec.write_text('loop = "compiled"\n[[axis]]\nname = "Controller.Phi"\nvalues = [1.0, 2.0]\n')
     assert load_spec(spec).loop == "compiled"
+    from comanip.orchestrator.sweep.runner import SweepOptions, prepare
+
+    for flag, loop in ((None, "compiled"), ("python", "python")):  # the flag over the spec
+        plan = prepare(load_spec(spec), SweepOptions(table=tmp_path / "t.parquet", native=True, loop=flag))
+        assert [t["loop"] for t in plan.tasks] == [loop, loop] and plan.meta["settings"]["loop"] == loop
     spec.write_text('loop = "fast"\n[[axis]]\nname = "Controller.Phi"\nvalues = [1.0, 2.0]\n')
     with pytest.raises(SpecError, match="loop = 'fast': allowed python, compiled"):
         load_spec(spec)
