@@ -271,3 +271,10 @@ def test_sweep_spec_takes_a_loop_and_refuses_another(native_fmus, tmp_path):
     with pytest.raises(SpecError, match="loop = 'fast': allowed python, compiled"):
         load_spec(spec)
 
+
+
+def test_simulate_refuses_another_loop_in_one_line():
+    import comanip
+
+    with pytest.raises(UserError, match=r"^loop='fast': 'python' or 'compiled'$"):
+        comanip.simulate(loop="fast")
