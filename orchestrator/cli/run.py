@@ -54,6 +54,7 @@ def add_parser(sub, name, help_text):
     p.add_argument("--hil", action="store_true",
                    help="run ssp/comanip-hil.ssd: the controller through the HIL bridge (needs comanip target)")
     add_native_option(p)
+    add_loop_option(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: results/)")
     p.add_argument("--output-file", type=Path, default=None, metavar="FILE",
                    help="the CSV of a single mode (fmpy's name); metrics.json and figures go beside it")
@@ -81,6 +82,13 @@ def add_native_option(p):
     p.add_argument("--native", nargs="*", action="extend", default=None, metavar="COMPONENT",
                    help="the native C twins of comanip's FMUs (docs/native-twins.md) instead of the pythonfmu ones: "
                         "for every component, or only those named (e.g. --native Controller)")
+
+
+def add_loop_option(p):
+    """``--loop python|compiled``: the master's step loop (docs/design.md, "The stepping loop")."""
+    p.add_argument("--loop", choices=("python", "compiled"), default=None,
+                   help="the master's step loop: compiled (C) or python (default: compiled where every FMU is "
+                        "native, else python; metrics.json's provenance names the loop that ran)")
 
 
 def native_of(args):
@@ -184,7 +192,7 @@ def run(args):
     """``comanip run``: the library's session (``orchestrator.session``) of the options, its report printed."""
     out = args.out if args.out is not None or args.output_file is not None else Path("results")
     runtime = {"real_time": args.real_time, "late_budget": args.late_budget, "cpu": args.cpu,
-               "rt_priority": args.rt_priority}
+               "rt_priority": args.rt_priority, "loop": args.loop}
     command = ["comanip", *getattr(args, "argv", sys.argv[1:])]
     outcome = Session(request_of(args), ssp=args.ssp, hil=args.hil, native=native_of(args), out=out,
                       plots=not args.no_plots, runtime=runtime, command=command, report=Console(), signals=True).run()

@@ -390,6 +390,7 @@ class Session:
             if self.out is not None:
                 self.out.begin()
             self.applied[mode] = plan.applied(mode, getattr(sim, "applied_delays", {}))
+            self.provenance.setdefault("loop", {})[mode] = sim.loop_record()  # the step loop that runs, and why
             self.write_metrics("running")
             if self.runtime.get("real_time"):
                 machine.append(MachineLoad())

@@ -13,6 +13,7 @@ before anything runs, and ``SimulationError`` (with ``kind``, ``component``, ``t
 ``result``) for a run that fails.  The run is ``comanip run``'s session (``session.Session``).
 """
 
+from ..cosim.loop_build import LOOPS
 from ..scenario.plan import MODES, PYTHON_NAMES, RunRequest
 from .session import Session
 
@@ -20,14 +21,16 @@ __all__ = ["simulate"]
 
 
 def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv=(), parameters=None,
-             output_every=None, native=False):
+             output_every=None, native=False, loop=None):
     """Co-simulate a system (default: the paper scenario) and return its ``Outcome``.
 
     ssp: an .ssp archive or .ssd file; mode: 'es', 'baseline' or 'both'; stop_time, step [s];
     scheme: 'gauss-seidel' or 'jacobi'; ssv: parameter set files; parameters: {'Component.name':
     value} over the system's and the files'.  Values are checked as ``comanip run`` checks them.
     native: True for the native C twins of comanip's FMUs, or the component names that take theirs
-    (docs/native-twins.md; comanip's own system only).  The run is ``comanip run``'s session
+    (docs/native-twins.md; comanip's own system only).  loop: 'python' or 'compiled', the master's step loop
+    (default: compiled where every FMU is native; docs/design.md, "The stepping loop"); each result's
+    ``info["loop"]`` names the loop that ran.  The run is ``comanip run``'s session
     (``session.Session``) without an output folder; a mode that fails raises its SimulationError.
     """
     from ..errors import UserError
@@ -37,11 +40,14 @@ def simulate(ssp=None, *, mode="es", stop_time=None, step=None, scheme=None, ssv
         raise UserError(f"mode={mode!r}: 'es', 'baseline' or 'both'")
     if scheme is not None and not isinstance(scheme, str):
         raise UserError(f"scheme={scheme!r}: 'gauss-seidel' or 'jacobi'")
+    if loop not in (None, *LOOPS):
+        raise UserError(f"loop={loop!r}: 'python' or 'compiled'")
     request = RunRequest(mode=mode, stop_time=a.real_number("stop_time", stop_time), step=a.real_number("step", step),
                          scheme=scheme, ssv=a.paths("ssv", ssv),
                          parameters=a.parameter_values("parameters", parameters),
                          output_every=a.integer("output_every", output_every), names=dict(PYTHON_NAMES))
-    outcome = Session(request, ssp=a.path("ssp", ssp), native=a.components("native", native)).run()
+    outcome = Session(request, ssp=a.path("ssp", ssp), native=a.components("native", native),
+                      runtime={"loop": loop}).run()
     if outcome.error is not None:
         raise outcome.error
     return outcome

@@ -17,6 +17,7 @@ import random
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..cosim.loop_build import LOOPS
 from ..errors import UserError
 from .table import BOOKKEEPING
 
@@ -30,7 +31,7 @@ MAX_POINTS = 1_000_000
 # the worked example (docs/sweep.md), installed with the package: comanip sweep --example
 EXAMPLE_SPEC = Path(__file__).with_name("sweep-model-error.toml")
 MAX_SPEC_BYTES = 16 * 2**20
-TOP_KEYS = {"system", "ssv", "mode", "scheme", "stop_time", "step", "fixed", "axis", "sampling"}
+TOP_KEYS = {"system", "ssv", "mode", "scheme", "stop_time", "step", "fixed", "axis", "sampling", "loop"}
 AXIS_KEYS = {"name", "values", "grid", "range", "scale", "set", "description"}
 GRID_KEYS = {"start", "stop", "num", "spacing"}
 SAMPLING_KEYS = {"method", "n", "seed"}
@@ -100,6 +101,7 @@ class Spec:
     scheme: str = "gauss-seidel"
     stop_time: float = None  # s (None: the system's)
     step: float = None  # s (None: the system's)
+    loop: str = None  # python | compiled (None: compiled where every FMU is native); the results are the same bits
     fixed: dict = field(default_factory=dict)
     axes: list = field(default_factory=list)
     method: str = None  # sampling: lhs | random
@@ -259,6 +261,9 @@ def parse_spec(text, path=Path("spec.toml")):
     spec.scheme = data.get("scheme", "gauss-seidel")
     if spec.scheme not in SCHEMES:
         raise SpecError(f"{where}: scheme = {spec.scheme!r}: allowed {', '.join(SCHEMES)}")
+    spec.loop = data.get("loop")
+    if spec.loop is not None and spec.loop not in LOOPS:
+        raise SpecError(f"{where}: loop = {spec.loop!r}: allowed {', '.join(LOOPS)}")
     for key in ("stop_time", "step"):
         if key in data:
             v = _number(data[key], f"{where}: {key}")

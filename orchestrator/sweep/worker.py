@@ -149,7 +149,7 @@ def _simulate(task, params):
         raise RuntimeError(f"this worker has no system {task['digest']} (its plugin was not set up)")
     # the session's mode runner, as comanip run's and comanip.simulate's (no output folder: the row is the result)
     return run_mode(system, MasterOptions(step_size=task["step"], stop_time=task["stop_time"], scheme=task["scheme"],
-                                          parameters=params))
+                                          parameters=params, loop=task.get("loop")))
 
 
 def floquet_radius(params, scheme, step):
