@@ -58,6 +58,8 @@ def test_floquet_honours_the_cycle_the_gains_and_the_person(capsys):
 @pytest.mark.parametrize("argv, message", [
     (["floquet", "--step", "1e-4", "--set", "Controller.h=2e-4"], "Controller.h = 0.0002 s and --step 0.0001"),
     (["floquet", "--set", "Plant.m_delta=40"], "Plant.m_delta = 40 kg: the analysis has a constant load"),
+    (["floquet", "--set", "Plant.m_law=1"], "Plant.m_law = 1: the analysis has a constant load"),
+    (["sample", "--set", "Controller.first_sample=1"], "Controller.first_sample is not in the estimation loop"),
     (["floquet", "--set", "Plant.m_final=20", "--mass", "10"], "Plant.m_final = 20 kg and --mass 10"),
     (["floquet", "--set", "Plant.m_final=20", "--mass-range", "5", "30"], "Plant.m_final = 20 kg and --mass-range"),
     (["floquet", "--set", "Controller.delay_steps=1", "--compensation", "0"],

@@ -102,3 +102,14 @@ def test_one_axis_draws_the_radius_on_a_log_axis_with_the_line_at_1():
     plot._curve(ax, rows, "Plant.m_final", "floquet_radius", {})
     assert ax.get_yscale() == "log" and "radius = 1 (predicted boundary)" in ax.get_legend_handles_labels()[1]
     plt.close(fig)
+
+
+def test_a_point_whose_load_has_no_final_mass_has_no_radius():
+    """A square-wave or table mass law has no mass the run settles with: the column is empty, not a number at
+    Plant.m_final (which that law does not use); the same point with the exponential law has one."""
+    from comanip.orchestrator.sweep.worker import floquet_radius
+
+    base = {"Plant.m_final": 20.0, "Plant.m_a": 10.0, "Plant.m_b": 50.0, "Plant.m_period": 0.02}
+    assert floquet_radius({**base, "Plant.m_law": 1}, "gauss-seidel", 1e-4) is None
+    assert floquet_radius({**base, "Plant.m_law": 2}, "gauss-seidel", 1e-4) is None
+    assert 0 < floquet_radius({**base, "Plant.m_law": 0}, "gauss-seidel", 1e-4) < 1

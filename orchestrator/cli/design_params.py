@@ -71,10 +71,14 @@ def _compensation(args, params, default):
 def floquet_point(args, params):
     """(mass [kg], h [s], D_hat) of ``design floquet`` from its options and ``params`` (updated with h, D_hat).
 
-    Refused: a time-varying load (Plant.m_delta != 0: the analysis has a constant one), Plant.m_final beside a
-    --mass that differs or a --mass-range, Controller.h beside a --step that differs, Controller.delay_steps beside
-    a --compensation that differs.
+    Refused: a time-varying load (Plant.m_law != 0 or Plant.m_delta != 0: the analysis has a constant one),
+    Plant.m_final beside a --mass that differs or a --mass-range, Controller.h beside a --step that differs,
+    Controller.delay_steps beside a --compensation that differs.
     """
+    law = params.get("Plant.m_law", 0)
+    if law != 0:
+        raise UserError(f"Plant.m_law = {law:g}: the analysis has a constant load (the exponential law's "
+                        "m_final); for a load that switches or follows a table: comanip design certify")
     delta = params.get("Plant.m_delta", 0.0)
     if delta != 0:
         raise UserError(f"Plant.m_delta = {delta:g} kg: the analysis has a constant load (the mass "

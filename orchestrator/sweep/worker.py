@@ -157,9 +157,13 @@ def floquet_radius(params, scheme, step):
     its final mass (Plant.m_final, the load the run settles with), its macro step ``step`` [s] (= its
     Controller.h), its host delay (this master: 0 Gauss-Seidel, 1 Jacobi), its compensation and every other
     Plant, Human and Controller parameter of the point; None if it cannot be computed (a Controller.h that is
-    not the step, a loop or parameters it cannot linearise)."""
+    not the step, a loop or parameters it cannot linearise, a load with no final mass: Plant.m_law a square wave
+    or a table)."""
     from comanip.controller.design.floquet import LoopSpec, spectral_radius
     from comanip.plant.parameters import PLANT_PARAMETERS
+
+    if int(params.get("Plant.m_law", PLANT_PARAMETERS["m_law"][0])) != 0:
+        return None  # no mass the run settles with: docs/stability.md, "Time-varying loads" (design certify)
 
     D = 1 if scheme == "jacobi" else 0
     mass = params.get("Plant.m_final", PLANT_PARAMETERS["m_final"][0])
