@@ -36,7 +36,8 @@ def test_the_notebook_runs(fmus, tmp_path):
     text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
     assert "es       felt amplification x/y 2.99" in text, text
     assert "boundary: stable from 6.35" in text, text  # the lightest stable load, docs/stability.md: 6.35 kg
-    assert text.count(" kg: stable ") == 3, text
+    # 4 kg lies below the lightest stable load: its 2 s run ends quiet, its radius says it is not stable
+    assert text.count(" kg: stable ") == 2 and "4.0 kg: unstable-predicted" in text, text
     assert any(o.output_type == "display_data" for c in nb.cells if c.cell_type == "code" for o in c.outputs)
 
 

@@ -314,7 +314,8 @@ def test_a_lost_worker_loses_no_point_and_workers_are_recycled(tmp_path):
     env = dict(ENV, **{FAULTS_ENV: json.dumps({"crash_once": [3, str(marker)]})})  # SIGKILLs its worker process
     status, out, err = _sweep(spec, "--out", table, "--in-process", "--workers", "2", "--recycle-after", "3",
                               "--no-progress", env=env)
-    assert status == 0, err
+    journal = tmp_path / "quick.partial.jsonl"
+    assert status == 0, err + (journal.read_text() if journal.exists() else "")  # the failed points' messages
     rows = _rows(table)
     assert marker.exists()  # the worker that took point 3 died in it
     assert sorted(rows) == list(range(8)) and all(r["status"] == "ok" for r in rows.values())
