@@ -102,7 +102,7 @@ def test_relative_imports_resolve_as_the_package_sees_them():
 
 
 # each may import those after it, never those before
-ORCHESTRATOR_LEVELS = ("cli", "sweep", "session", "scenario", "hil", "cosim", "system")
+ORCHESTRATOR_LEVELS = ("cli", "sweep", "session", "design", "scenario", "hil", "cosim", "system")
 
 
 def _orchestrator_package(name):

@@ -12,7 +12,7 @@ estimation loop alone) honours only the estimator's: Controller.p, K_0..K_p, h a
 from comanip.plant.time_grid import MACRO_STEP
 from comanip.plant.validation import require_positive
 
-from .errors import UserError
+from ..errors import UserError
 
 __all__ = ["design_settings", "floquet_point", "sample_point", "certify_point"]
 
@@ -101,7 +101,7 @@ def sample_point(args, params):
     """(gains, h, compensation) of ``design sample`` from its options and ``params``; anything else refused."""
     from comanip.controller.parameters import CONTROLLER_PARAMETERS
 
-    from .design import parse_gains
+    from .requests import parse_gains
 
     other = sorted(k for k in params if k not in SAMPLE_HONOURS)
     if other:
