@@ -14,37 +14,52 @@
                               [--step H] [--model-error S] [--pose ..] [--set C.p=V].. [--ssv FILE].. [--grid N]
                               [--gain-grid N] [--json]
 
-``sample`` covers the estimation loop alone (pure load, the estimator and the host delay); ``floquet``
-the complete sampled closed loop over one cycle T (arm linearised at a pose, constant load, human,
-estimator, the estimate/apply switching, host delay D, compensation D^, a nominal-model error s): the
-spectral radius of its monodromy matrix and, with a mass range, the lightest stable constant mass.
-Its predictions agree with simulation (docs/stability.md); the estimation loop alone misses by 0.5-14 kg.
-
-Every flag defaults to the paper's case (gains 1e5,-5; mass 10..50 kg; h = 1e-4 s; rho = 4000 1/s;
-T = 10 ms, T0 = 5 ms, Phi = 3).  ``--delay-steps`` is the host's extra delay in macro steps (0 Gauss-Seidel,
-1 Jacobi-like hosts such as libcosim, ecos, Simulink); ``--compensation`` the controller's delay_steps
-parameter (default: the same as each host delay).  Human-readable by default, one JSON object with ``--json``.
-``floquet`` and ``sample`` analyse the parameters given (``--ssv`` files, then ``--set``, then the options) and
-refuse, with one line, a value they cannot honour or one an option contradicts (``orchestrator.design.parameters``).
-Exit status: 0 ok; 1 a negative answer (analyze: not certifiable, sample: unstable somewhere in
-the mass range, floquet: unstable at the mass or over the whole range); 2 a user error (one line); 3 the
+Parsing and printing only: each subcommand calls one function of ``orchestrator.design.requests`` (what each
+analyses, the defaults, the refusals: ``orchestrator.design``) and prints its answer, the text or one JSON object
+(``--json``).  Exit status: 0 ok; 1 a negative answer (not certifiable, unstable); 2 a user error (one line); 3 the
 SDP solver failed ("solver failed: ...").
 """
+
+import inspect
+import json
 import sys
 
 from comanip.plant.time_grid import MACRO_STEP
 
-from ..design.requests import (
-    _cmd_analyze,
-    _cmd_certify,
-    _cmd_cycle,
-    _cmd_floquet,
-    _cmd_sample,
-    _cmd_synthesize,
-    _pose_arg,
-)
+from ..design import requests
 
 __all__ = ["add_parser"]
+
+_SOLVER_FAILED = 3
+
+
+def _command(function):
+    """The subcommand that calls ``function`` with the flags it takes (by their argparse names) and prints its
+    ``Answer``; the exit status is the answer's, 3 if the SDP solver failed."""
+    keywords = inspect.signature(function).parameters
+
+    def run(args):
+        from comanip.plant.errors import Error
+
+        extra = {"names": requests.CLI_NAMES} if "names" in keywords else {}
+        try:
+            answer = function(**{k: v for k, v in vars(args).items() if k in keywords}, **extra)
+        except Error as exc:
+            from comanip.controller.design.lmi import SolverFailed
+
+            if not isinstance(exc, SolverFailed):
+                raise
+            print(f"comanip design {args.design_command}: error: {exc}", file=sys.stderr)
+            return _SOLVER_FAILED
+        print(json.dumps(answer.result, indent=2, allow_nan=False) if args.json else answer.text)
+        if not args.json:
+            for path in answer.wrote:
+                print(f"wrote {path}")
+        if answer.refused is not None:
+            raise answer.refused
+        return answer.status
+
+    return run
 
 
 def add_parser(subparsers, name, help_text):
@@ -85,7 +100,7 @@ def add_parser(subparsers, name, help_text):
     a.add_argument("--rho", type=float, help="check this decay rate [1/s] and report the bounds at it "
                    "(default: the largest certified)")
     out(a, ssv=True)
-    a.set_defaults(func=_cmd_analyze)
+    a.set_defaults(func=_command(requests.analyze))
 
     s = sub.add_parser("synthesize", help="gains K_0..K_{p-1} for a wanted rho (LMIs in Q = P^-1, Y = K Q)")
     s.add_argument("--p", type=int, default=1, help="integrators per axis (1..5; default 1)")
@@ -99,7 +114,7 @@ def add_parser(subparsers, name, help_text):
                    help="with --delay-steps: lower rho until the sampled loop's spectral radius is below R "
                         "for every host delay (default 0.99)")
     out(s, ssv=True)
-    s.set_defaults(func=_cmd_synthesize)
+    s.set_defaults(func=_command(requests.synthesize))
 
     m = sub.add_parser("sample", help="stability of the sampled estimator loop alone at the macro step h (the "
                                       "estimation loop only: for the whole loop, floquet)",
@@ -121,7 +136,7 @@ def add_parser(subparsers, name, help_text):
     )  # fmt: skip
     m.add_argument("--plot", metavar="FILE", help="write a PNG of the spectral radius against mass and h")
     out(m)
-    m.set_defaults(func=_cmd_sample)
+    m.set_defaults(func=_command(requests.sample))
 
     f = sub.add_parser("floquet", help="stability of the complete sampled closed loop over one cycle (monodromy): "
                                        "its spectral radius, the lightest stable constant mass")
@@ -136,7 +151,7 @@ def add_parser(subparsers, name, help_text):
                    help="the controller's delay_steps D^ (default: D, what comanip run sets)")
     f.add_argument("--model-error", type=float, default=1.0, metavar="S",
                    help="the controller's nominal arm (l, m, J of both links) = S x the plant's (default 1)")
-    f.add_argument("--pose", type=_pose_arg, default="target", metavar="target|initial|Q1,Q2",
+    f.add_argument("--pose", default="target", metavar="target|initial|Q1,Q2",
                    help="the pose to linearise at: the paper's final pose (default), its initial pose, or angles")
     f.add_argument("--step", type=float, default=None, metavar="H",
                    help="macro step h [s] = the controller's sampling step (default: Controller.h, else 1e-4)")
@@ -144,7 +159,7 @@ def add_parser(subparsers, name, help_text):
     f.add_argument("--grid", type=int, default=119, metavar="N", help="masses on the scan grid (default 119)")
     f.add_argument("--eps", type=float, default=1e-3, help="the perturbation, in scaled units (~N; default 1e-3)")
     out(f)
-    f.set_defaults(func=_cmd_floquet)
+    f.set_defaults(func=_command(requests.floquet))
 
     v = sub.add_parser("certify", help="one quadratic Lyapunov function for every cycle-wise sequence of loads "
                                        "(and human gains) in a range: LMIs over the one-cycle monodromies",
@@ -158,7 +173,7 @@ def add_parser(subparsers, name, help_text):
     v.add_argument("--delay-steps", type=int, default=0, metavar="D", help="the host's delay in macro steps (0)")
     v.add_argument("--compensation", type=int, default=None, metavar="N", help="Controller.delay_steps (default: D)")
     v.add_argument("--model-error", type=float, default=1.0, metavar="S", help="the controller's arm = S x the plant's")
-    v.add_argument("--pose", type=_pose_arg, default="target", metavar="target|initial|Q1,Q2",
+    v.add_argument("--pose", default="target", metavar="target|initial|Q1,Q2",
                    help="the pose to linearise at (default: the paper's final pose)")
     v.add_argument("--step", type=float, default=None, metavar="H",
                    help="macro step h [s] = the controller's sampling step (default: Controller.h, else 1e-4)")
@@ -175,7 +190,7 @@ def add_parser(subparsers, name, help_text):
                    "certified")
     v.add_argument("--eps", type=float, default=1e-3, help="floquet's perturbation, scaled units (1e-3)")
     out(v)
-    v.set_defaults(func=_cmd_certify)
+    v.set_defaults(func=_command(requests.certify))
 
     c = sub.add_parser("cycle", help="check T and T0 (human bandwidth, vibration, settling) and compute Psi")
     c.add_argument("--T", type=float, default=0.01, help="cycle period [s] (default 0.01)")
@@ -184,5 +199,5 @@ def add_parser(subparsers, name, help_text):
     c.add_argument("--settling", type=float, help="estimator settling time [s] (e.g. analyze's bound)")
     c.add_argument("--step", type=float, help="macro step h [s]: T and T0 must be multiples of it")
     out(c)
-    c.set_defaults(func=_cmd_cycle)
+    c.set_defaults(func=_command(requests.cycle))
     return parser

@@ -1,4 +1,9 @@
-"""The text reports of ``comanip design``: each analysis' answer as the lines a terminal shows."""
+"""The text reports of ``comanip design``: each analysis' answer as the lines a terminal shows (strings; the
+caller prints them).  Units as the analyses give them: kg, s, 1/s; times shown in ms where they are short."""
+
+__all__ = ["analysis_text", "synthesis_text", "sampling_text", "cycle_text", "floquet_head", "floquet_text",
+           "certify_text"]
+
 
 def _g(x, unit="", digits=6):
     if x is None:
@@ -21,7 +26,8 @@ def _eigs(values):
     return ", ".join(out)
 
 
-def _analysis_text(a):
+def analysis_text(a):
+    """``design analyze``'s answer (an ``AnalysisResult``): the certificate of Theorem 2 and its bounds."""
     g = ", ".join(f"K_{i} = {k:g}" for i, k in enumerate(a.gains))
     lines = [
         "Estimator certificate (Theorem 2, eqs. 15-19), one axis: the gains are the same on both axes",
@@ -53,7 +59,8 @@ def _analysis_text(a):
     return "\n".join(lines)
 
 
-def _sampling_text(s, rows=9):
+def sampling_text(s, rows=9):
+    """``design sample``'s answer (a ``SamplingResult``): the spectral radius at ``rows`` masses and the limits."""
     lam = "pure load"
     if s.arm_inertia != [0.0]:
         lam = "arm inertia " + ", ".join(f"{v:.4g}" for v in s.arm_inertia) + " kg"
@@ -100,7 +107,8 @@ def _sampling_text(s, rows=9):
     return "\n".join(lines)
 
 
-def _cycle_text(c):
+def cycle_text(c):
+    """``design cycle``'s answer (a ``CycleResult``): T, T0, Psi (eq. 31) and the rules broken."""
     lines = [
         "Cycle (Section IV-B, eq. 31)",
         f"  T = {c.T:g} s (1/T = {c.cycle_frequency_hz:g} Hz), T0 = {c.T0:g} s, T - T0 = {c.amplification_time_s:g} s",
@@ -115,7 +123,15 @@ def _cycle_text(c):
     return "\n".join(lines)
 
 
-def _floquet_text(head, mono=None, bound=None):
+def floquet_head(D, D_hat, s, h, q):
+    """The first line of ``design floquet``'s answer: the loop analysed (host delay, compensation, model error,
+    step h [s], pose q [rad])."""
+    return (f"full-cycle stability: host delay D = {D}, compensation D^ = {D_hat}, model error "
+            f"s = {s:g}, h = {h:g} s, pose ({q[0]:.4f}, {q[1]:.4f}) rad, constant load")
+
+
+def floquet_text(head, mono=None, bound=None):
+    """``design floquet``'s answer: ``head``, then the monodromy at one mass or the boundary over a range."""
     lines = [head]
     if mono is not None:
         r = mono.spectral_radius
@@ -136,8 +152,8 @@ def _floquet_text(head, mono=None, bound=None):
     return "\n".join(lines)
 
 
-def _certify_text(c):
-    """``comanip design certify``'s answer, one line per number."""
+def certify_text(c):
+    """``design certify``'s answer (a ``Certificate``), one line per number."""
     box = f"m in [{c.mass_range_kg[0]:g}, {c.mass_range_kg[1]:g}] kg"
     if c.human_gain_range:
         box += f", Human.K in [{c.human_gain_range[0]:g}, {c.human_gain_range[1]:g}] N/m"
@@ -172,4 +188,17 @@ def _certify_text(c):
                      + ("it GROWS: no certificate exists" if w["grows"] else "none found that grows"))
     lines.append(f"  claims: {c.claims}")
     lines.append(f"  {c.monodromies} monodromies, {c.seconds:.1f} s")
+    return "\n".join(lines)
+
+
+def synthesis_text(s, sampled, note, step):
+    """``design synthesize``'s answer: the gains (a ``SynthesisResult``), why rho was lowered (``note``), their
+    certificate and the sampled loop at the step [s]."""
+    lines = [f"Synthesised gains for rho = {s.rho:g} 1/s over [{s.M_min:g}, {s.M_max:g}] kg, K_{s.p} = {s.K_p:g}:",
+             "  gains  " + ",".join(repr(k) for k in s.gains)]
+    if note:
+        lines.append(f"  note   {note}")
+    lines += [analysis_text(s.analysis), sampling_text(sampled)]
+    if not sampled.stable:
+        lines.append(f"warning: the sampled loop is unstable at h = {step:g} s; lower rho or the step")
     return "\n".join(lines)

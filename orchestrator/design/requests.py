@@ -1,39 +1,40 @@
-"""The design commands' requests: their parameters checked, the analysis run, each answer."""
+"""The design requests: each command's arguments checked, its analysis run, its answer (``Answer``).
 
-import json
-import sys
+One function per ``comanip design`` subcommand, taking keyword arguments (the CLI's flags by their
+argparse names): ``analyze``, ``synthesize``, ``sample``, ``floquet``, ``certify``, ``cycle``.  What the
+caller can get wrong is a ``UserError`` of one line naming the argument as the caller wrote it
+(``names``: {keyword: spelling}; the CLI passes ``CLI_NAMES``, its flags; without it the keywords).
+The SDP solver's own failure stays a ``SolverFailed`` (the CLI's exit status 3).  Files are written through
+``orchestrator/files.py`` (the SSV writer, the figure).
+"""
+
+from dataclasses import dataclass, field
+
+from comanip.plant.time_grid import MACRO_STEP
 
 from ..errors import UserError
-from .reports import _analysis_text, _certify_text, _cycle_text, _floquet_text, _sampling_text
+from . import reports
+from .parameters import namer, parse_delays, parse_gains, parse_pose
 
-_SOLVER_FAILED = 3
+__all__ = ["Answer", "CLI_NAMES", "analyze", "synthesize", "sample", "floquet", "certify", "cycle", "ssv_values"]
 
-
-def parse_gains(text):
-    """'1e5,-5' -> [100000.0, -5.0]; a malformed list is a UserError."""
-    parts = [s.strip() for s in str(text).split(",")]
-    out = []
-    for i, s in enumerate(parts):
-        try:
-            out.append(float(s))
-        except ValueError:
-            raise UserError(
-                f"--gains {text!r}: K_{i} = {s!r} is not a number (expected K0,K1[,..,Kp], e.g. 1e5,-5)"
-            ) from None
-    return out
+# the keywords as ``comanip design`` spells them: its flags
+CLI_NAMES = {key: "--" + key.replace("_", "-") for key in (
+    "gains", "mass", "mass_range", "rho", "step", "delay_steps", "compensation", "max_radius", "set", "ssv",
+    "arm_inertia", "plot", "write_ssv", "model_error", "pose", "grid", "gain_grid", "refine", "human_gain_range")}
 
 
-def _arm_inertia(text):
-    if text is None:
-        return 0.0
-    if text.strip().lower() == "paper":
-        from comanip.controller.design import cartesian_arm_inertia
+@dataclass
+class Answer:
+    """A design command's answer: ``result`` the JSON object, ``text`` the report, ``status`` 0 (or 1, a negative
+    answer: not certified, unstable), ``wrote`` the files written, ``refused`` a UserError to raise once the
+    answer is shown (a file that was not written: the analysis itself stands)."""
 
-        return cartesian_arm_inertia()
-    try:
-        return [float(s) for s in text.split(",")]
-    except ValueError:
-        raise UserError(f"--arm-inertia {text!r}: expected 'paper' or KG[,KG] (kg, >= 0)") from None
+    result: dict
+    text: str
+    status: int = 0
+    wrote: list = field(default_factory=list)
+    refused: UserError = None
 
 
 def ssv_values(gains, M_min, M_max):
@@ -45,267 +46,215 @@ def ssv_values(gains, M_min, M_max):
     return values
 
 
-def _write_ssv(path, gains, M_min, M_max, description):
+def _write_ssv(answer, path, gains, M_min, M_max, description):
+    """Write the gains as an SSV at ``path``: recorded in ``answer.wrote``, or its refusal in ``answer.refused``."""
     from ..system.ssv import write_ssv
 
     try:
         write_ssv(path, ssv_values(gains, M_min, M_max), name="design", description=description)
     except OSError as exc:
-        raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
-
-
-def _emit_json(obj):
-    print(json.dumps(obj, indent=2, allow_nan=False))
-
-
-def _solver_failed(args, exc):
-    print(f"comanip design {args.design_command}: error: {exc}", file=sys.stderr)
-    return _SOLVER_FAILED
-
-
-def _cmd_analyze(args):
-    from comanip.controller.design import SolverFailed, analyze
-
-    gains = parse_gains(args.gains)
-    try:
-        a = analyze(gains, args.mass[0], args.mass[1], rho=args.rho)
-    except SolverFailed as exc:
-        return _solver_failed(args, exc)
-    if args.json:
-        _emit_json(a.to_dict())
+        answer.refused = UserError(f"cannot write {path}: {exc.strerror or exc}")
     else:
-        print(_analysis_text(a))
-    if args.write_ssv:
+        answer.wrote.append(path)
+
+
+def analyze(gains="1e5,-5", mass=(10.0, 50.0), rho=None, write_ssv=None, names=None):
+    """Certify ``gains`` over the ``mass`` range [kg] (eq. 15): rho_max [1/s], P, ISS gain, settling; with
+    ``write_ssv`` the certified gains as an SSV file.  Status 1: not certifiable."""
+    from comanip.controller.design import analyze as certify_gains
+
+    n = namer(names)
+    a = certify_gains(parse_gains(gains, n), mass[0], mass[1], rho=rho)
+    answer = Answer(a.to_dict(), reports.analysis_text(a), 0 if a.certified else 1)
+    if write_ssv:
         if not a.certified:
-            raise UserError(f"not writing {args.write_ssv}: the gains are not certified ({a.reason})")
-        _write_ssv(args.write_ssv, a.gains, a.M_min, a.M_max, f"estimator gains certified for rho = {a.rho:.6g} 1/s")
-        if not args.json:
-            print(f"wrote {args.write_ssv}")
-    return 0 if a.certified else 1
-
-
-def _cmd_synthesize(args):
-    from comanip.controller.design import (
-        DesignInfeasible,
-        SolverFailed,
-        sample_analysis,
-        synthesize,
-        synthesize_for_delays,
-    )
-
-    delays = _delay_list(args.delay_steps)
-    try:
-        if args.delay_steps is None:
-            s = synthesize(args.p, args.Kp, args.mass[0], args.mass[1], args.rho)
-            sampled, note = sample_analysis(s.gains, s.M_min, s.M_max, args.step), None
+            answer.refused = UserError(f"not writing {write_ssv}: the gains are not certified ({a.reason})")
         else:
-            r = synthesize_for_delays(args.p, args.Kp, args.mass[0], args.mass[1], args.rho, args.step,
-                                      delay_steps=delays, compensation=args.compensation, max_radius=args.max_radius)
+            _write_ssv(answer, write_ssv, a.gains, a.M_min, a.M_max,
+                       f"estimator gains certified for rho = {a.rho:.6g} 1/s")
+    return answer
+
+
+def synthesize(p=1, Kp=-5.0, mass=(10.0, 50.0), rho=4000.0, step=MACRO_STEP, delay_steps=None, compensation=None,
+               max_radius=0.99, write_ssv=None, names=None):
+    """Gains K_0..K_{p-1} for the decay rate ``rho`` [1/s] with the top gain ``Kp`` over ``mass`` [kg], checked on
+    the sampled loop at ``step`` [s]; with ``delay_steps`` rho is lowered until that loop's spectral radius is below
+    ``max_radius`` for every host delay.  An infeasible design is a UserError."""
+    from comanip.controller.design import DesignInfeasible, sample_analysis, synthesize_for_delays
+    from comanip.controller.design import synthesize as synthesize_gains
+
+    n = namer(names)
+    delays = parse_delays(delay_steps, n)
+    try:
+        if delay_steps is None:
+            s = synthesize_gains(p, Kp, mass[0], mass[1], rho)
+            sampled, note = sample_analysis(s.gains, s.M_min, s.M_max, step), None
+        else:
+            r = synthesize_for_delays(p, Kp, mass[0], mass[1], rho, step, delay_steps=delays,
+                                      compensation=compensation, max_radius=max_radius)
             s, sampled = r.synthesis, r.sampled
             note = (f"rho lowered from {r.rho_requested:g} to {r.rho:.6g} 1/s: the largest rho whose sampled loop "
                     f"has a spectral radius below {r.max_radius:g} for host delays {delays}") if r.lowered else None
-    except SolverFailed as exc:
-        return _solver_failed(args, exc)
     except DesignInfeasible as exc:
         raise UserError(str(exc)) from None
-    if args.json:
-        d = s.to_dict()
-        d["sampled"] = sampled.to_dict()
-        if args.delay_steps is not None:
-            d.update(rho_requested=args.rho, rho_lowered=note is not None, max_radius=args.max_radius)
-        _emit_json(d)
-    else:
-        print(f"Synthesised gains for rho = {s.rho:g} 1/s over [{s.M_min:g}, {s.M_max:g}] kg, K_{s.p} = {s.K_p:g}:")
-        print("  gains  " + ",".join(repr(k) for k in s.gains))
-        if note:
-            print(f"  note   {note}")
-        print(_analysis_text(s.analysis))
-        print(_sampling_text(sampled))
-        if not sampled.stable:
-            print(f"warning: the sampled loop is unstable at h = {args.step:g} s; lower rho or the step")
-    if args.write_ssv:
-        _write_ssv(args.write_ssv, s.gains, s.M_min, s.M_max, f"estimator gains synthesised for rho = {s.rho:g} 1/s")
-        if not args.json:
-            print(f"wrote {args.write_ssv}")
-    return 0
+    result = s.to_dict()
+    result["sampled"] = sampled.to_dict()
+    if delay_steps is not None:
+        result.update(rho_requested=rho, rho_lowered=note is not None, max_radius=max_radius)
+    answer = Answer(result, reports.synthesis_text(s, sampled, note, step))
+    if write_ssv:
+        _write_ssv(answer, write_ssv, s.gains, s.M_min, s.M_max, f"estimator gains synthesised for rho = {s.rho:g} 1/s")
+    return answer
 
 
-def _delay_list(text):
-    """'0,1,2' -> [0, 1, 2] (None: [0]); a malformed list is a UserError."""
-    if text is None:
-        return [0]
-    out = []
-    for part in str(text).split(","):
-        try:
-            d = int(part.strip())
-        except ValueError:
-            d = -1
-        if not 0 <= d <= 16:
-            raise UserError(f"--delay-steps {text!r}: {part.strip()!r} is not an integer in [0, 16] "
-                            "(host delays in macro steps, e.g. 0,1,2)")
-        out.append(d)
-    return out
-
-
-def _cmd_sample(args):
+def sample(gains=None, mass=(10.0, 50.0), step=None, delay_steps=None, compensation=None, set=(), ssv=(),
+           arm_inertia=None, plot=None, names=None):
+    """The sampled estimation loop alone at the macro step (``step`` [s], else Controller.h of ``ssv``/``set``,
+    else 1e-4) over ``mass`` [kg]; ``plot`` a PNG of its spectral radius.  Status 1: unstable somewhere."""
     from comanip.controller.design import plot_spectral_radius, sample_analysis
 
+    from .parameters import arm_inertia as inertia_of
     from .parameters import design_settings, sample_point
 
-    params = design_settings(args)
-    gains, h, compensation = sample_point(args, params)
-    inertia = _arm_inertia(args.arm_inertia)
-    s = sample_analysis(gains, args.mass[0], args.mass[1], h, arm_inertia=inertia,
-                        delay_steps=_delay_list(args.delay_steps), compensation=compensation)
-    if args.plot:
+    n = namer(names)
+    params = design_settings(ssv, set, n)
+    gains, h, compensation = sample_point(params, gains, step, compensation, n)
+    inertia = inertia_of(arm_inertia, n)
+    s = sample_analysis(gains, mass[0], mass[1], h, arm_inertia=inertia, delay_steps=parse_delays(delay_steps, n),
+                        compensation=compensation)
+    answer = Answer(s.to_dict(), reports.sampling_text(s), 0 if s.stable else 1)
+    answer.result["parameters"] = params
+    if plot:
         try:
-            plot_spectral_radius(args.plot, gains, args.mass[0], args.mass[1], h, arm_inertia=inertia)
+            plot_spectral_radius(plot, gains, mass[0], mass[1], h, arm_inertia=inertia)
         except OSError as exc:
-            raise UserError(f"cannot write {args.plot}: {exc.strerror or exc}") from None
-    if args.json:
-        d = s.to_dict()
-        d["parameters"] = params
-        if args.plot:
-            d["plot"] = args.plot
-        _emit_json(d)
-    else:
-        print(_sampling_text(s))
-        if args.plot:
-            print(f"wrote {args.plot}")
-    return 0 if s.stable else 1
+            raise UserError(f"cannot write {plot}: {exc.strerror or exc}") from None
+        answer.result["plot"] = plot
+        answer.wrote.append(plot)
+    return answer
 
 
-def _pose_arg(text):
-    if text in ("target", "initial"):
-        return text
-    try:
-        q1, q2 = (float(v) for v in text.split(","))
-    except ValueError:
-        raise UserError(f"--pose {text!r}: 'target', 'initial' or Q1,Q2 [rad]") from None
-    return (q1, q2)
+def _delays_and_model_error(delay_steps, compensation, model_error, n):
+    if delay_steps < 0 or (compensation is not None and compensation < 0):
+        raise UserError(f"{n('delay_steps')} and {n('compensation')}: integers >= 0 [macro steps]")
+    if not model_error > 0:
+        raise UserError(f"{n('model_error')} {model_error:g}: must be > 0 (the controller's arm = s x the plant's)")
 
 
-def _cmd_floquet(args):
+def _mass_range(mass_range, n):
+    lo, hi = mass_range
+    if not 0 < lo < hi:
+        raise UserError(f"{n('mass_range')} {lo:g} {hi:g}: expected 0 < MLO < MHI [kg]")
+    return lo, hi
+
+
+def _loop_errors(exc, given, n):
+    """The UserError of an analysis of the loop that failed because of what was given (``given``: the mass or
+    range), or None (a bug: the caller re-raises)."""
+    from comanip.plant.errors import Error
+    from comanip.plant.validation import ParameterError
+
+    if isinstance(exc, KeyError):  # split_parameters: an unknown name
+        return UserError(f"{n('set')}: {exc.args[0]}")
+    if isinstance(exc, ArithmeticError) and isinstance(exc, Error):  # the loop leaves its bounds at once
+        return UserError(f"{given}: the loop cannot be linearised there ({exc})")
+    if isinstance(exc, ValueError) and not isinstance(exc, (ArithmeticError, ParameterError)):  # a pose out of reach
+        return UserError(f"{n('pose')}: {exc}")
+    return None  # a ParameterError names itself (the caller re-raises it), anything else is a bug
+
+
+def floquet(mass=None, mass_range=None, delay_steps=0, compensation=None, model_error=1.0, pose="target", step=None,
+            set=(), ssv=(), grid=119, eps=1e-3, names=None):
+    """The complete sampled loop over one cycle: the spectral radius of its monodromy at the constant load ``mass``
+    [kg] (default Plant.m_final of ``ssv``/``set``, else 10), or the lightest stable mass in ``mass_range`` [kg];
+    host delay ``delay_steps``, compensation D^ (default: D), model error s, the ``pose`` linearised at.  Status 1:
+    unstable at the mass, or over the whole range."""
     from comanip.controller.design.floquet import LoopSpec, _pose, boundary, monodromy
+    from comanip.controller.design.jsonable import jsonable
 
     from .parameters import design_settings, floquet_point
 
-    if args.delay_steps < 0 or (args.compensation is not None and args.compensation < 0):
-        raise UserError("--delay-steps and --compensation: integers >= 0 [macro steps]")
-    if not args.model_error > 0:
-        raise UserError(f"--model-error {args.model_error:g}: must be > 0 (the controller's arm = s x the plant's)")
-    params = design_settings(args)
-    mass, h, D_hat = floquet_point(args, params)
+    n = namer(names)
+    _delays_and_model_error(delay_steps, compensation, model_error, n)
+    pose = parse_pose(pose, n)
+    params = design_settings(ssv, set, n)
+    mass, h, D_hat = floquet_point(params, mass, mass_range, step, delay_steps, compensation, n)
     if not mass > 0:
-        raise UserError(f"--mass {mass:g}: must be > 0 kg")
-    spec = LoopSpec(m=mass, D=args.delay_steps, D_hat=D_hat, s=args.model_error, pose=args.pose, h=h,
-                    parameters=params)
+        raise UserError(f"{n('mass')} {mass:g}: must be > 0 kg")
+    given = f"{n('mass')} {mass:g}"
+    spec = LoopSpec(m=mass, D=delay_steps, D_hat=D_hat, s=model_error, pose=pose, h=h, parameters=params)
     try:
-        q = _pose(args.pose, params)
-        head = (f"full-cycle stability: host delay D = {args.delay_steps}, compensation D^ = {D_hat}, model error "
-                f"s = {args.model_error:g}, h = {h:g} s, pose ({q[0]:.4f}, {q[1]:.4f}) rad, constant load")
-        if args.mass_range is None:
-            mono = monodromy(spec, args.eps)
+        q = _pose(pose, params)
+        head = reports.floquet_head(delay_steps, D_hat, model_error, h, q)
+        if mass_range is None:
+            mono = monodromy(spec, eps)
             result = {"spectral_radius": mono.spectral_radius, "stable": mono.spectral_radius < 1,
                       "multipliers": [[float(z.real), float(z.imag)] for z in mono.eigenvalues],
                       "mass_kg": mass, "method": mono.method, "states": len(mono.names),
                       "live_states": int(mono.live.sum()), "seconds": mono.seconds}
-            text = _floquet_text(f"{head} m = {mass:g} kg", mono=mono)
+            text = reports.floquet_text(f"{head} m = {mass:g} kg", mono=mono)
             status = 0 if mono.spectral_radius < 1 else 1
         else:
-            lo, hi = args.mass_range
-            if not 0 < lo < hi:
-                raise UserError(f"--mass-range {lo:g} {hi:g}: expected 0 < MLO < MHI [kg]")
-            b = boundary(spec, lo, hi, n_grid=args.grid, eps=args.eps)
+            lo, hi = _mass_range(mass_range, n)
+            given = f"{n('mass_range')} {lo:g} {hi:g}"
+            b = boundary(spec, lo, hi, n_grid=grid, eps=eps)
             result = {"mass_boundary_kg": b.boundary, "verdict": b.verdict, "lightest_stable_kg": b.lightest_stable,
                       "crossings": b.crossings, "stable_intervals": b.stable_intervals, "grid": b.grid,
                       "spectral_radius": b.grid[-1][1] if b.grid else None, "seconds": b.seconds,
                       "monodromies": b.n_monodromies}
-            text = _floquet_text(f"{head} over [{lo:g}, {hi:g}] kg", bound=b)
+            text = reports.floquet_text(f"{head} over [{lo:g}, {hi:g}] kg", bound=b)
             status = 1 if b.verdict == "unstable over the range" else 0
-    except KeyError as exc:  # split_parameters: an unknown name
-        raise UserError(f"--set: {exc.args[0]}") from None
-    except ArithmeticError as exc:  # a loop that leaves its bounds at once (--mass 1e308): the value given is at fault
-        from comanip.plant.errors import Error
-
-        if not isinstance(exc, Error):
+    except (KeyError, ArithmeticError, ValueError) as exc:
+        refusal = _loop_errors(exc, given, n)
+        if refusal is None:
             raise
-        given = f"--mass {mass:g}" if args.mass_range is None else f"--mass-range {lo:g} {hi:g}"
-        raise UserError(f"{given}: the loop cannot be linearised there ({exc})") from None
-    except ValueError as exc:  # a pose out of reach (ParameterError is a ValueError too: the CLI names it)
-        from comanip.plant.validation import ParameterError
-
-        if isinstance(exc, ParameterError):
-            raise
-        raise UserError(f"--pose: {exc}") from None
-    result.update(delay_steps=args.delay_steps, compensation=D_hat, model_error=args.model_error, step_s=h,
+        raise refusal from None
+    result.update(delay_steps=delay_steps, compensation=D_hat, model_error=model_error, step_s=h,
                   pose_rad=list(q), parameters=params)
-    if args.json:
-        from comanip.controller.design.jsonable import jsonable
-
-        _emit_json(jsonable(result))
-    else:
-        print(text)
-    return status
+    return Answer(jsonable(result), text, status)
 
 
-def _cmd_certify(args):
-    from comanip.controller.design.certify import certify
+def certify(mass_range, human_gain_range=None, delay_steps=0, compensation=None, model_error=1.0, pose="target",
+            step=None, set=(), ssv=(), grid=11, gain_grid=3, refine=2, tol=0.25, dwell_max=256, switching_length=10,
+            no_search=False, no_sub_ranges=False, eps=1e-3, names=None):
+    """Whether one quadratic Lyapunov function certifies every cycle-wise sequence of masses in ``mass_range`` [kg]
+    (and of Human.K in ``human_gain_range`` [N/m]); if not, the largest certified sub-ranges (``tol`` [kg]), the
+    smallest certified dwell time (up to ``dwell_max`` cycles) and the worst periodic switching found.  Status 1:
+    not certified."""
+    from comanip.controller.design.certify import certify as certify_loop
     from comanip.controller.design.floquet import LoopSpec
-    from comanip.controller.design.lmi import SolverFailed
 
-    lo, hi = args.mass_range
-    if not 0 < lo < hi:
-        raise UserError(f"--mass-range {lo:g} {hi:g}: expected 0 < MLO < MHI [kg]")
-    gains = args.human_gain_range
-    if gains is not None and not 0 < gains[0] <= gains[1]:
-        raise UserError(f"--human-gain-range {gains[0]:g} {gains[1]:g}: expected 0 < K1 <= K2 [N/m]")
-    if args.delay_steps < 0 or (args.compensation is not None and args.compensation < 0):
-        raise UserError("--delay-steps and --compensation: integers >= 0 [macro steps]")
-    if not args.model_error > 0:
-        raise UserError(f"--model-error {args.model_error:g}: must be > 0 (the controller's arm = s x the plant's)")
-    if args.grid < 2 or args.gain_grid < 2 or args.refine < 1:
-        raise UserError("--grid and --gain-grid: at least 2 points (the vertices); --refine: at least 1")
     from .parameters import certify_point, design_settings
 
-    params = design_settings(args)
-    h, D_hat = certify_point(args, params)
-    spec = LoopSpec(m=lo, D=args.delay_steps, D_hat=D_hat, s=args.model_error, pose=args.pose, h=h,
-                    parameters=params)
+    n = namer(names)
+    lo, hi = _mass_range(mass_range, n)
+    gains = human_gain_range
+    if gains is not None and not 0 < gains[0] <= gains[1]:
+        raise UserError(f"{n('human_gain_range')} {gains[0]:g} {gains[1]:g}: expected 0 < K1 <= K2 [N/m]")
+    _delays_and_model_error(delay_steps, compensation, model_error, n)
+    if grid < 2 or gain_grid < 2 or refine < 1:
+        raise UserError(f"{n('grid')} and {n('gain_grid')}: at least 2 points (the vertices); {n('refine')}: "
+                        "at least 1")
+    pose = parse_pose(pose, n)
+    params = design_settings(ssv, set, n)
+    h, D_hat = certify_point(params, gains, step, delay_steps, compensation, n)
+    spec = LoopSpec(m=lo, D=delay_steps, D_hat=D_hat, s=model_error, pose=pose, h=h, parameters=params)
     try:
-        c = certify(spec, (lo, hi), gains, n_mass=args.grid, n_gain=args.gain_grid, refine=args.refine,
-                    sub_ranges=not (args.no_search or args.no_sub_ranges), dwell=not args.no_search,
-                    dwell_max=args.dwell_max,
-                    switching_length=args.switching_length, tol=args.tol, eps=args.eps)
-    except SolverFailed as exc:
-        return _solver_failed(args, exc)
-    except KeyError as exc:  # split_parameters: an unknown name
-        raise UserError(f"--set: {exc.args[0]}") from None
-    except ArithmeticError as exc:  # the loop leaves its bounds at once: the range given is at fault
-        from comanip.plant.errors import Error
-
-        if not isinstance(exc, Error):
+        c = certify_loop(spec, (lo, hi), gains, n_mass=grid, n_gain=gain_grid, refine=refine,
+                         sub_ranges=not (no_search or no_sub_ranges), dwell=not no_search, dwell_max=dwell_max,
+                         switching_length=switching_length, tol=tol, eps=eps)
+    except (KeyError, ArithmeticError, ValueError) as exc:
+        refusal = _loop_errors(exc, f"{n('mass_range')} {lo:g} {hi:g}", n)
+        if refusal is None:
             raise
-        raise UserError(f"--mass-range {lo:g} {hi:g}: the loop cannot be linearised there ({exc})") from None
-    except ValueError as exc:  # a pose out of reach (a ParameterError names itself)
-        from comanip.plant.validation import ParameterError
-
-        if isinstance(exc, ParameterError):
-            raise
-        raise UserError(f"--pose: {exc}") from None
-    if args.json:
-        _emit_json(c.to_dict())
-    else:
-        print(_certify_text(c))
-    return 0 if c.certified else 1
+        raise refusal from None
+    return Answer(c.to_dict(), reports.certify_text(c), 0 if c.certified else 1)
 
 
-def _cmd_cycle(args):
+def cycle(T=0.01, T0=0.005, Phi=3.0, settling=None, step=None):
+    """Check the cycle T [s] and estimation window T0 [s] (human bandwidth, vibration, settling [s]) and compute
+    Psi for the wanted amplification ``Phi`` (Section IV-B, eq. 31)."""
     from comanip.controller.design import cycle_check
 
-    c = cycle_check(args.T, args.T0, args.Phi, settling=args.settling, h=args.step)
-    if args.json:
-        _emit_json(c.to_dict())
-    else:
-        print(_cycle_text(c))
-    return 0
+    c = cycle_check(T, T0, Phi, settling=settling, h=step)
+    return Answer(c.to_dict(), reports.cycle_text(c))
