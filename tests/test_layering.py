@@ -117,3 +117,17 @@ def test_orchestrator_packages_import_downward_only(package):
     for path in sorted((ROOT / "orchestrator" / package).rglob("*.py")):
         for line, name in _imports(path):
             assert _orchestrator_package(name) not in above, f"{path.relative_to(ROOT)}:{line} imports {name}"
+
+
+@pytest.mark.parametrize("package", ["design", "session"])
+def test_the_library_packages_neither_parse_a_command_line_nor_print(package):
+    """The CLI parses and prints (docs/design.md, "The run session"); the library takes keyword arguments and
+    returns what it found: no argparse, no print()."""
+    bad = []
+    for path in sorted((ROOT / "orchestrator" / package).rglob("*.py")):
+        tree = ast.parse(path.read_text(), str(path))
+        bad += [f"{path.relative_to(ROOT)}:{line} imports argparse" for line, name in _imports(path)
+                if name == "argparse"]
+        bad += [f"{path.relative_to(ROOT)}:{node.lineno} calls print()" for node in ast.walk(tree)
+                if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "print"]
+    assert not bad, "\n".join(bad)
