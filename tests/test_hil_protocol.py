@@ -344,6 +344,21 @@ def test_target_user_errors_are_one_line(tmp_path):
     assert out.returncode == 2 and "Controller.bogus" in out.stderr
 
 
+@pytest.mark.parametrize("kwargs, python, cli", [
+    ({"port": 70000}, "port 70000: must be an integer", "--port 70000: must be an integer"),
+    ({"write_dcpx": "x.dcpx"}, "write_dcpx: only with dcp ", "--write-dcpx: only with --dcp "),
+    ({"dcp": True, "master_timeout": 0.0}, "master_timeout 0: must be in (0, ", "--master-timeout 0: must be in (0, "),
+])
+def test_the_target_library_names_its_keywords_and_the_command_its_flags(kwargs, python, cli):
+    from comanip.orchestrator.errors import UserError
+    from comanip.orchestrator.hil.serve import CLI_NAMES, serve
+
+    for names, start in ((None, python), (CLI_NAMES, cli)):
+        with pytest.raises(UserError) as caught:
+            serve(**kwargs, names=names)
+        assert str(caught.value).startswith(start)
+
+
 def test_target_serves_the_parameters_of_an_ssv(tmp_path):
     from comanip.orchestrator.system.ssv import write_ssv
 

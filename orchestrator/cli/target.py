@@ -21,8 +21,6 @@ which to pick):
 import argparse
 from pathlib import Path
 
-from .errors import UserError
-
 __all__ = ["add_parser"]
 
 
@@ -51,54 +49,7 @@ def add_parser(sub, name, help_text):
 
 
 def run(args):
-    from comanip.hil_link.comanip_v1 import SPIN_S
+    from ..hil.serve import CLI_NAMES, serve
 
-    if not 0 <= args.port <= 65535:
-        raise UserError(f"--port {args.port}: must be an integer in [0, 65535] (0: a free port)")
-    if args.spin_us is not None and not 0 <= args.spin_us <= 1e6:
-        raise UserError(f"--spin-us {args.spin_us:g}: must be in [0, 1000000]")
-    if not args.dcp and args.write_dcpx is not None:
-        raise UserError("--write-dcpx: only with --dcp (a DCP slave has a slave description; v1 has none)")
-    if args.dcp and args.chaos is not None:
-        raise UserError("--chaos: only for the v1 target (not with --dcp)")
-    if args.master_timeout is not None:
-        from ..hil.dcp_target import MAX_MASTER_TIMEOUT_S
-
-        if not args.dcp:
-            raise UserError("--master-timeout: only with --dcp (the v1 target's START takes a session over)")
-        if not 0 < args.master_timeout <= MAX_MASTER_TIMEOUT_S:
-            raise UserError(f"--master-timeout {args.master_timeout:g}: must be in (0, {MAX_MASTER_TIMEOUT_S:g}] s")
-    values, note = {}, "paper scenario"
-    if args.ssv is not None:  # (the SSP readers are imported only then)
-        from ..hil.target import values_from_ssv
-        from ..system.ssv import SSVError
-        from ..system.xmlsafe import UnsafeXML
-
-        try:
-            values, ignored = values_from_ssv(args.ssv)
-        except (OSError, SSVError, UnsafeXML) as exc:
-            raise UserError(f"--ssv {args.ssv}: {exc}") from None
-        note = f"paper scenario + {len(values)} Controller.* values from {args.ssv}"
-        if ignored:
-            note += f" ({ignored} other entries ignored)"
-    if args.dcp:
-        from ..hil.dcp_target import DEFAULT_MASTER_TIMEOUT_S, DcpxWriteError, run_dcp_target
-
-        spin_s = 0.0005 if args.spin_us is None else args.spin_us * 1e-6
-        timeout = DEFAULT_MASTER_TIMEOUT_S if args.master_timeout is None else args.master_timeout
-        try:
-            return run_dcp_target(args.host, args.port, values, note, write_dcpx=args.write_dcpx, spin_s=spin_s,
-                                  master_timeout_s=timeout)
-        except ValueError as exc:  # the controller's h is no DCP time resolution
-            raise UserError(f"Controller.h: {exc}") from None
-        except DcpxWriteError as exc:
-            raise UserError(f"--write-dcpx {args.write_dcpx}: cannot write: {exc.strerror or exc}") from None
-        except OSError as exc:
-            raise UserError(f"cannot serve on udp {args.host}:{args.port}: {exc.strerror or exc}") from None
-    from ..hil.target import run_target
-
-    spin_s = SPIN_S if args.spin_us is None else args.spin_us * 1e-6
-    try:
-        return run_target(args.host, args.port, values, note, chaos_seed=args.chaos, spin_s=spin_s)
-    except OSError as exc:
-        raise UserError(f"cannot serve on udp {args.host}:{args.port}: {exc.strerror or exc}") from None
+    return serve(args.host, args.port, args.ssv, args.dcp, args.write_dcpx, args.master_timeout, args.spin_us,
+                 args.chaos, names=CLI_NAMES)
