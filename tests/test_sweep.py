@@ -209,6 +209,26 @@ def test_command_line_errors_exit_2_in_one_line(tmp_path, capsys):
         assert err.count("\n") == 1 and expected in err, (argv, err)
 
 
+def test_the_sweep_request_names_the_keyword_arguments(tmp_path):
+    from comanip.orchestrator.errors import UserError
+    from comanip.orchestrator.sweep.request import sweep_options
+    from comanip.orchestrator.sweep.runner import DEFAULT_RECYCLE_AFTER
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('[[axis]]\nname = "Plant.m_final"\nvalues = [5.0]\n')
+    for kwargs, start in [({"resume": True, "overwrite": True}, "resume and overwrite: give one"),
+                          ({"workers": 0}, "workers 0: must be an integer >= 1"),
+                          ({"workers": 1, "scheduler": "tcp://127.0.0.1:1"}, "workers is for the local cluster; "
+                                                                            "with scheduler"),
+                          ({"out": tmp_path / "t.csv"}, f"out {tmp_path / 't.csv'}: the table is a .parquet file "
+                                                        "(csv adds")]:
+        with pytest.raises(UserError) as caught:
+            sweep_options(spec, **kwargs)
+        assert str(caught.value).startswith(start) and "--" not in str(caught.value), kwargs
+    options = sweep_options(spec)
+    assert options.table == Path("results") / "s.parquet" and options.recycle_after == DEFAULT_RECYCLE_AFTER
+
+
 def test_the_worked_example_spec_reads_and_spans_49_points():
     from comanip.orchestrator.sweep.spec import EXAMPLE_SPEC, load_spec
 

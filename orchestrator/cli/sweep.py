@@ -115,48 +115,16 @@ def _example(args):
     return 0
 
 
-SWEEP_PACKAGES = {"distributed": "dask[distributed]", "pyarrow": "pyarrow", "tqdm": "tqdm"}
-
-
-def _require(*modules):
-    """A UserError naming what to install if a package of the 'sweep' extra is missing."""
-    import importlib.util
-
-    missing = [SWEEP_PACKAGES[m] for m in modules if importlib.util.find_spec(m) is None]
-    if missing:
-        raise UserError(f"comanip sweep needs {', '.join(missing)}: pip install 'comanip[sweep]' "
-                        f"(or pip install {' '.join(repr(m) for m in missing)})")
-
-
 def _sweep(args):
-    from ..sweep.runner import DEFAULT_RECYCLE_AFTER, SweepError, SweepOptions, check_workers, run_sweep
+    from ..sweep.request import CLI_NAMES, sweep_options
+    from ..sweep.runner import SweepError, run_sweep
     from ..sweep.spec import SpecError, load_spec
 
-    check_workers(args.workers, "--workers")
-    if args.workers is not None and args.scheduler:
-        raise UserError("--workers is for the local cluster; with --scheduler the cluster's workers run the sweep")
-    if args.recycle_after is not None and args.recycle_after < 0:
-        raise UserError(f"--recycle-after {args.recycle_after}: must be an integer >= 0 (0: never)")
-    if args.resume and args.overwrite:
-        raise UserError("--resume and --overwrite: give one")
-    if args.scheduler and not args.scheduler.startswith(("tcp://", "tls://", "ws://", "wss://", "inproc://")):
-        raise UserError(f"--scheduler {args.scheduler}: expected tcp://HOST:PORT")
-    if not args.spec.exists():
-        raise UserError(f"{args.spec}: no such file")
-    _require("distributed", "pyarrow", "tqdm")
-    table = args.out or Path("results") / f"{args.spec.stem}.parquet"
-    if table.suffix != ".parquet":
-        raise UserError(f"--out {table}: the table is a .parquet file (--csv adds a CSV beside it)")
-    for ssv in args.ssv:
-        if not ssv.exists():
-            raise UserError(f"--ssv {ssv}: no such file")
-    if args.ssp is not None and not args.ssp.exists():
-        raise UserError(f"--ssp {args.ssp}: no such file")
-    options = SweepOptions(table=table, csv=args.csv, resume=args.resume, overwrite=args.overwrite,
-                           workers=args.workers, scheduler=args.scheduler, in_process=args.in_process,
-                           native=args.native, loop=args.loop,
-                           recycle_after=DEFAULT_RECYCLE_AFTER if args.recycle_after is None else args.recycle_after,
-                           progress=False if args.no_progress else None, ssp=args.ssp, ssv=args.ssv)
+    options = sweep_options(args.spec, out=args.out, csv=args.csv, resume=args.resume, overwrite=args.overwrite,
+                            workers=args.workers, scheduler=args.scheduler, in_process=args.in_process,
+                            native=args.native, loop=args.loop, recycle_after=args.recycle_after, ssp=args.ssp,
+                            ssv=args.ssv, progress=False if args.no_progress else None, names=CLI_NAMES)
+    table = options.table
     try:
         spec = load_spec(args.spec)
         summary = run_sweep(spec, options)
@@ -202,7 +170,9 @@ def _plot(args):
     if args.table_arg is None:
         raise UserError("comanip sweep plot TABLE: the table (.parquet, or a journal .partial.jsonl) is missing")
     if args.table_arg.suffix != ".jsonl":
-        _require("pyarrow")
+        from ..sweep.request import require
+
+        require("pyarrow")
     try:
         path = plot_table(args.table_arg, metrics=args.metric or None, x=args.x, y=args.y, out=args.figure)
     except (PlotError, TableError) as exc:
