@@ -46,7 +46,28 @@ from . import FMU_SOURCES, SSP_DIR
 from .files import write_atomic
 
 __all__ = ["FmuSpec", "FMU_SPECS", "FMI3_MODELS", "FMI_VERSIONS", "DEFAULT_FMU_DIR", "default_fmu_dir", "fmi_dir",
-           "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "fmi3_table", "BuildError"]
+           "build_fmus", "build_fmu", "fmu_paths", "find_fmu", "shim_command", "fmi2_table", "fmi3_table", "BuildError",
+           "check_kind"]
+
+
+def check_kind(folder, names, native, option="out_dir"):
+    """UserError (naming ``option`` as the caller spells it) if ``folder`` holds one of ``names`` (``<name>.fmu``)
+    built as the other kind of FMU (pythonfmu vs native twin: the same file names): one kind never replaces the
+    other's FMUs in one output folder (``comanip build [--native] --out``)."""
+    from .errors import UserError
+
+    for name in names:
+        path = Path(folder) / f"{name}.fmu"
+        try:
+            with zipfile.ZipFile(path) as z:
+                stamp = json.loads(z.read("resources/comanip_build.json"))
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+            continue  # absent, or not comanip's: the writer's rule decides
+        if bool(stamp.get("native")) != native:
+            kind = ("a native twin (comanip build --native)" if stamp.get("native")
+                    else "a pythonfmu FMU (comanip build)")
+            raise UserError(f"{option} {folder}: {path.name} there is {kind}; give the "
+                            f"{'native twins' if native else 'pythonfmu FMUs'} a folder of their own")
 
 
 def default_fmu_dir(environ=os.environ):

@@ -419,3 +419,16 @@ def build_native_fmus(out_dir=None, fmi=2, force=False, platforms=None):
 def native_fmu_paths(fmi=2, out_dir=None):
     """Paths of the native FMUs of FMI version ``fmi`` in the FMU cache, building what is missing or stale."""
     return {name: path for name, (path, _) in build_native_fmus(out_dir, fmi=fmi).items()}
+
+
+def native_fmus_for(ssd):
+    """{model identifier: FMU} for packing ``ssd`` with the native twins (``comanip ssp pack --native``): those of
+    comanip's models, the pythonfmu build for an FMU that has none (the HIL bridge; it needs Python's shared
+    library)."""
+    from .system.ssd import read_ssd
+
+    fmus = dict(native_fmu_paths())
+    stems = {Path(c.source).stem for c in read_ssd(ssd).components.values()}
+    if stems - set(fmus):
+        fmus = {**fmu_build.fmu_paths(), **fmus}
+    return fmus

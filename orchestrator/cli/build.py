@@ -46,7 +46,7 @@ def add_parser(sub, name, help_text):
 
 
 def run(args):
-    from ..fmu_build import DEFAULT_FMU_DIR, FMI3_MODELS, FMU_SPECS, BuildError, build_fmu, fmi_dir
+    from ..fmu_build import DEFAULT_FMU_DIR, FMI3_MODELS, FMU_SPECS, BuildError, build_fmu, check_kind, fmi_dir
 
     if getattr(args, "cross_check", None) is not None:  # --native --cross-check DIR (orchestrator/cross_check.py)
         from ..cross_check import check_arguments
@@ -64,7 +64,7 @@ def run(args):
             return run_from_cli(args)
         return status
     names = list(FMU_SPECS) if fmi == 2 else list(FMI3_MODELS)
-    _other_kind(fmi_dir(out, fmi), names, native=False)
+    check_kind(fmi_dir(out, fmi), names, native=False, option="--out")
     for name in names:
         spec = FMU_SPECS[name]
         busy(f"building {name} (FMI {fmi}.0) ..." if fmi != 2 else f"building {name} ...")
@@ -78,33 +78,13 @@ def run(args):
     return 0
 
 
-def _other_kind(folder, names, native):
-    """UserError if ``folder`` holds one of ``names`` (``<name>.fmu``) built as the other kind of FMU (pythonfmu vs
-    native twin: the same file names): one kind never replaces the other's FMUs in one --out folder."""
-    import json
-    import zipfile
-
-    for name in names:
-        path = Path(folder) / f"{name}.fmu"
-        try:
-            with zipfile.ZipFile(path) as z:
-                stamp = json.loads(z.read("resources/comanip_build.json"))
-        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-            continue  # absent, or not comanip's: the writer's rule decides
-        if bool(stamp.get("native")) != native:
-            kind = ("a native twin (comanip build --native)" if stamp.get("native")
-                    else "a pythonfmu FMU (comanip build)")
-            raise UserError(f"--out {folder}: {path.name} there is {kind}; give the "
-                            f"{'native twins' if native else 'pythonfmu FMUs'} a folder of their own")
-
-
 def run_native(out, fmi, force):
     """comanip build --native: the native twins into ``out`` (default <FMU folder>/native; FMI 3.0: its fmi3)."""
-    from ..fmu_build import BuildError
+    from ..fmu_build import BuildError, check_kind
     from ..native_build import NATIVE_MODELS, PLATFORMS, build_native_fmu, build_report, native_dir
 
     folder = native_dir(out, fmi)
-    _other_kind(folder, NATIVE_MODELS, native=True)
+    check_kind(folder, NATIVE_MODELS, native=True, option="--out")
     for name in NATIVE_MODELS:
         busy(f"building the native {name} (FMI {fmi}.0) ...")
         try:

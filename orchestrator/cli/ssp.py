@@ -59,29 +59,18 @@ def _cannot(what, path, exc):
     return UserError(f"{path}: cannot {what}: {exc.strerror or exc}")
 
 
-def _check_target_file(option, path):
-    """An output file's folder must exist and be a folder."""
-    path = Path(path)
-    if path.is_dir():
-        raise UserError(f"{option} {path}: is a folder, not a file")
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise UserError(f"{option} {path}: {parent} is a file, not a folder")
-            break
-
-
 def run_pack(args):
     from .. import SSP_DIR
     from ..fmu_build import BuildError
-    from ..system.archive import pack, validate
+    from ..native_build import native_fmus_for
+    from ..system.archive import check_output_file, pack, validate
     from ..system.ssd import SSPError
 
-    _check_target_file("--out", args.out)
+    check_output_file(args.out, "--out")
     busy(f"packing {args.out} (the FMUs are built first if they are missing or stale) ...")
     try:
         ssd = args.ssd or SSP_DIR / "comanip.ssd"
-        out = pack(args.out, ssd=ssd, fmu_paths=_native_fmus(ssd) if args.native else None)
+        out = pack(args.out, ssd=ssd, fmu_paths=native_fmus_for(ssd) if args.native else None)
     except (SSPError, BuildError) as exc:
         raise UserError(str(exc)) from None
     except OSError as exc:
@@ -89,20 +78,6 @@ def run_pack(args):
     problems = validate(out)
     print(f"wrote {out} ({out.stat().st_size} bytes); validation: {'ok' if not problems else problems}")
     return 0 if not problems else 1
-
-
-def _native_fmus(ssd):
-    """{model identifier: FMU} for packing ``ssd`` with the native twins: those of comanip's models, the pythonfmu
-    build for an FMU that has none (the HIL bridge; building it needs Python's shared library)."""
-    from ..fmu_build import fmu_paths
-    from ..native_build import native_fmu_paths
-    from ..system.ssd import read_ssd
-
-    fmus = dict(native_fmu_paths())
-    stems = {Path(c.source).stem for c in read_ssd(ssd).components.values()}
-    if stems - set(fmus):
-        fmus = {**fmu_paths(), **fmus}
-    return fmus
 
 
 def run_validate(args):
@@ -133,28 +108,15 @@ def _as_user_error(action, what, path):
 
 
 def run_unpack(args):
-    from ..system.archive import unpack
+    from ..system.archive import check_unpack_target, unpack
 
-    folder = Path(args.folder)
-    if folder.exists() and not folder.is_dir():
-        raise UserError(f"{folder}: exists and is not a folder (unpack into a new or empty folder)")
-    for parent in folder.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise UserError(f"{folder}: {parent} is a file, not a folder")
-            break
-    if not Path(args.file).is_file():
-        from ..system.xmlsafe import file_kind
-
-        what = "no such file" if not Path(args.file).exists() else \
-            f"{file_kind(Path(args.file).stat().st_mode)}, not a regular file"
-        raise UserError(f"{args.file}: {what}")
+    folder = check_unpack_target(args.file, args.folder)
     return _as_user_error(lambda: unpack(args.file, args.folder), "unpack there", folder)
 
 
 def run_repack(args):
-    from ..system.archive import repack
+    from ..system.archive import check_output_file, repack
 
-    _check_target_file("--out", args.out)
+    check_output_file(args.out, "--out")
     return _as_user_error(lambda: repack(args.folder, args.out), "write the archive", args.out)
 

@@ -30,8 +30,9 @@ from .rules import arrow, connection_problems
 from .ssd import Connector, SSPError, read_ssd, ssd_text
 from .xmlsafe import MAX_XML_BYTES, UnsafeXML, file_kind, parse_xml_bytes, read_regular
 
-__all__ = ["UnsafeArchive", "pack", "unpack", "repack", "open_ssp", "check_zip", "validate", "DEFAULT_SSD",
-           "MAX_ENTRIES", "MAX_ENTRY_BYTES", "MAX_TOTAL_BYTES", "MAX_DEPTH", "TEMP_PREFIX"]
+__all__ = ["UnsafeArchive", "pack", "unpack", "repack", "check_output_file", "check_unpack_target", "open_ssp",
+           "check_zip", "validate", "DEFAULT_SSD", "MAX_ENTRIES", "MAX_ENTRY_BYTES", "MAX_TOTAL_BYTES", "MAX_DEPTH",
+           "TEMP_PREFIX"]
 
 DEFAULT_SSD = "SystemStructure.ssd"
 MAX_ENTRIES = 10_000
@@ -202,6 +203,41 @@ def open_ssp(path):
         yield system
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def check_output_file(path, option="out_path"):
+    """UserError (naming ``option``, as the caller spells it) unless ``path`` can be an archive's file: not a
+    folder, and its nearest existing parent a folder."""
+    from ..errors import UserError
+
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{option} {path}: is a folder, not a file")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UserError(f"{option} {path}: {parent} is a file, not a folder")
+            break
+
+
+def check_unpack_target(path, dest):
+    """UserError unless the archive ``path`` is a regular file and ``dest`` can be a new or empty folder; returns
+    ``dest`` as a Path."""
+    from ..errors import UserError
+
+    folder = Path(dest)
+    if folder.exists() and not folder.is_dir():
+        raise UserError(f"{folder}: exists and is not a folder (unpack into a new or empty folder)")
+    for parent in folder.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UserError(f"{folder}: {parent} is a file, not a folder")
+            break
+    if not Path(path).is_file():
+        what = "no such file" if not Path(path).exists() else \
+            f"{file_kind(Path(path).stat().st_mode)}, not a regular file"
+        raise UserError(f"{path}: {what}")
+    return folder
 
 
 def unpack(path, dest):
