@@ -205,6 +205,12 @@ def open_ssp(path):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _file_above(path):
+    """The nearest existing parent of ``path`` if it is not a folder, else None."""
+    parent = next((p for p in path.parents if p.exists()), None)
+    return None if parent is None or parent.is_dir() else parent
+
+
 def check_output_file(path, option="out_path"):
     """UserError (naming ``option``, as the caller spells it) unless ``path`` can be an archive's file: not a
     folder, and its nearest existing parent a folder."""
@@ -213,11 +219,9 @@ def check_output_file(path, option="out_path"):
     path = Path(path)
     if path.is_dir():
         raise UserError(f"{option} {path}: is a folder, not a file")
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise UserError(f"{option} {path}: {parent} is a file, not a folder")
-            break
+    parent = _file_above(path)
+    if parent is not None:
+        raise UserError(f"{option} {path}: {parent} is a file, not a folder")
 
 
 def check_unpack_target(path, dest):
@@ -228,11 +232,9 @@ def check_unpack_target(path, dest):
     folder = Path(dest)
     if folder.exists() and not folder.is_dir():
         raise UserError(f"{folder}: exists and is not a folder (unpack into a new or empty folder)")
-    for parent in folder.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise UserError(f"{folder}: {parent} is a file, not a folder")
-            break
+    parent = _file_above(folder)
+    if parent is not None:
+        raise UserError(f"{folder}: {parent} is a file, not a folder")
     if not Path(path).is_file():
         what = "no such file" if not Path(path).exists() else \
             f"{file_kind(Path(path).stat().st_mode)}, not a regular file"
