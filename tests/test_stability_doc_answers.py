@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 import pytest
-from comanip.command import main
+from comanip.orchestrator.cli import main
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "stability.md"
 
