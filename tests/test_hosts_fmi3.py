@@ -1,4 +1,4 @@
-"""The controller FMU in a native host: fmusim (the Modelica Association's reference host), 10 s alone.
+"""The controller FMU in a native host: fmusim (the Modelica Association's reference host), alone (10 s once).
 
 fmusim has no Python: comanip's FMI 3.0 shim (fmus/native/fmi3_shim.c) loads libpython for pythonfmu3's
 wrapper, in a clean environment.  The controller is fed the plant outputs of the paper scenario's
@@ -20,7 +20,6 @@ from tests.native.kinds import fmus_of
 
 H = 1e-4
 STOP = 10.0
-STEPS = 100_000
 INPUTS = ("q1", "q2", "dq1", "dq2")
 CTRL_OUTPUTS = OUTPUTS["Controller"]
 
@@ -39,41 +38,54 @@ def closed_loop(tmp_path_factory):
     outputs of the step before: fmusim's row k (its outputs after the step that ends at t_k) is the same row.
     """
     core = simulate_closed_loop(stop_time=STOP, scheme="jacobi")
-    path = tmp_path_factory.mktemp("fmusim_inputs") / "inputs.csv"
-    rows = ["time," + ",".join(INPUTS)]
-    for k in range(STEPS + 1):
-        rows.append(",".join([repr(k * H)] + [repr(float(core[f"Plant.{n}"][k])) for n in INPUTS]))
-    path.write_text("\n".join(rows) + "\n")
-    return core, path
+    folder = tmp_path_factory.mktemp("fmusim_inputs")
+
+    def inputs(steps):
+        """The input file of a run of ``steps`` steps: its rows only (fmusim's cost grows with the rows it holds)."""
+        path = folder / f"inputs-{steps}.csv"
+        rows = ["time," + ",".join(INPUTS)]
+        for k in range(steps + 1):
+            rows.append(",".join([repr(k * H)] + [repr(float(core[f"Plant.{n}"][k])) for n in INPUTS]))
+        path.write_text("\n".join(rows) + "\n")
+        return path
+
+    return core, inputs
 
 
-# fmusim spends ~30 s of a run reading the 100,001-row input file: FMI 2.0 for the native FMU only (the pythonfmu
-# FMI 2.0 controller's run in a C host is tests/test_hosts_native.py's)
-@pytest.mark.slow  # the whole 10 s in another host, three times
-@pytest.mark.parametrize("kind, fmi", [("pythonfmu", 3), ("native", 3), ("native", 2)])
-def test_controller_alone_10_s_in_fmusim(fmusim_exe, kind, fmi, closed_loop, tmp_path):
+# fmusim looks its input up from the table's start at every step: a run of n steps costs ~n^2 (70 s of fmusim's
+# own time for the 100,000 steps of 10 s, even with the native FMU, whose stepping takes 0.2 s).  The full 10 s
+# runs once, the native FMI 3.0 controller; the pythonfmu FMI 3.0 and the native FMI 2.0 controllers 1 s here,
+# their full 10 s in other independent hosts (OMSimulator's FMI 3.0 CLI: tests/test_hosts_omsimulator_fmi3.py;
+# libcosim, ecos and OMSimulator: tests/test_hosts_libcosim.py, test_hosts_native.py, test_hosts_omsimulator.py).
+# FMI 2.0 for the native FMU only (the pythonfmu FMI 2.0 controller's run in a C host is test_hosts_native.py's).
+@pytest.mark.slow  # the whole 10 s in another host
+@pytest.mark.parametrize("kind, fmi, stop", [("pythonfmu", 3, 1.0), ("native", 3, STOP), ("native", 2, 1.0)])
+def test_controller_alone_in_fmusim(fmusim_exe, kind, fmi, stop, closed_loop, tmp_path):
     exe = fmusim_exe
     controller = fmus_of(kind, fmi)["ComanipController"]
-    core, inputs = closed_loop
+    core, inputs_for = closed_loop
     out = tmp_path / "fmusim.csv"
     log = tmp_path / "fmusim.log"
+    steps = round(stop / H)
     # fmusim ends a run where the time is "close" to the stop time, within 1e-5 relative (FMIIsClose): at
-    # 9.9999 s for --stop-time 10 with h = 0.1 ms.  One h more makes it take the step to 10 s and stop there.
-    cmd = [exe, "--interface-type", "cs", "--stop-time", repr(STOP + H), "--output-interval", repr(H),
-           "--input-file", inputs, "--output-file", out, "--log-file", log, "--log-level", "warning",
+    # 9.9999 s for --stop-time 10 with h = 0.1 ms (|10 - 9.9999| <= 1e-5 x 10).  One h more makes it take the
+    # step to 10 s and stop there.  At 1 s the tolerance (1e-5 s) is below h: it stops at 1 s itself.
+    stop_arg = stop + H if stop * 1e-5 >= H else stop
+    cmd = [exe, "--interface-type", "cs", "--stop-time", repr(stop_arg), "--output-interval", repr(H),
+           "--input-file", inputs_for(steps), "--output-file", out, "--log-file", log, "--log-level", "warning",
            controller]
 
     def complete():
-        return out.exists() and len(out.read_text().splitlines()) == STEPS + 2  # header, t = 0 .. 10 s
+        return out.exists() and len(out.read_text().splitlines()) == steps + 2  # header, t = 0 .. stop
 
     run = run_host(cmd, [out], complete, env=clean_env(), timeout=600)
     text = log.read_text() if log.exists() else ""
     assert run.returncode == 0, (run.stdout + run.stderr + text)[-3000:]
     assert complete(), (run.stdout + run.stderr + text)[-3000:]
     got = np.genfromtxt(out, delimiter=",", names=True)
-    assert np.array_equal(got["time"], np.array([float(f"{k * H:.16g}") for k in range(STEPS + 1)]))
+    assert np.array_equal(got["time"], np.array([float(f"{k * H:.16g}") for k in range(steps + 1)]))
     for name in CTRL_OUTPUTS:
-        want = np.array([float(f"{v:.16g}") for v in core[f"Controller.{name}"][:STEPS + 1]])
+        want = np.array([float(f"{v:.16g}") for v in core[f"Controller.{name}"][:steps + 1]])
         assert np.array_equal(got[name], want), (name, np.abs(got[name] - want).max())
     assert np.ptp(got["tau1"]) > 1.0 and set(got["phase"]) == {0.0, 1.0}  # the controller worked: torques, cycles
 
