@@ -2,8 +2,9 @@
 
 The question
 ------------
-The load m [kg] (and the human's gain K [N/m], Human.K of H(s) = K (T_z s + 1)/(T_p s + 1)) may change
-from one control cycle T to the next, arbitrarily fast, anywhere in a box [m_lo, m_hi] x [K_lo, K_hi].
+The load m [kg] (and the human's gain K [N/m] and times T_z, T_p [s], Human.K, T_z, T_p of
+H(s) = K (T_z s + 1)/(T_p s + 1)) may change from one control cycle T to the next, arbitrarily fast,
+anywhere in a box [m_lo, m_hi] x [K_lo, K_hi] x [T_z lo, hi] x [T_p lo, hi] (each human axis optional).
 Linearised at a pose at rest (floquet.py: the equilibrium is the same for every m and K), the loop is the
 switched system x_{c+1} = Phi_T(m_c, K_c) x_c (switching.py).  It is exponentially stable for EVERY such
 sequence if one quadratic Lyapunov function V(x) = x^T P x contracts along every cycle map:
@@ -19,9 +20,10 @@ How it is checked
   number the answer rests on, not the solver's);
 * the gridding's margin: ||Phi_T||_P is evaluated on a check grid ``refine`` times denser (``rho_check``),
   and a Lipschitz estimate of Phi_T in the P norm between adjacent check points (finite differences,
-  L_m [1/kg], L_K [m/N]) bounds every point between them: ``rho_bound`` = rho_check + (L_m dm + L_K dK)/2
-  (dm, dK the check grid's spacing).  ``certified`` needs rho_bound < 1; with rho_check < 1 <= rho_bound
-  the verdict is "grid only" (the LMIs hold at every point checked, the estimate does not close the gaps).
+  L_m [1/kg], L_K [m/N], L_Tz, L_Tp [1/s]) bounds every point between them: ``rho_bound`` = rho_check +
+  (L_m dm + L_K dK + L_Tz dT_z + L_Tp dT_p)/2 (the check grid's spacings; 0 along a fixed axis).
+  ``certified`` needs rho_bound < 1; with rho_check < 1 <= rho_bound the verdict is "grid only" (the LMIs
+  hold at every point checked, the estimate does not close the gaps).
 * Where no common P exists: the largest certified sub-ranges of the mass (bisection on the upper end with
   the lower kept, and on the lower end with the upper kept, each sub-range gridded afresh); the smallest
   dwell time tau [cycles] it certifies -- every sequence that keeps (m, K) constant for at least tau cycles
@@ -40,6 +42,7 @@ scaled coordinates, scaled to lambda_min = 1.
 Units: m [kg], K [N/m], rho per cycle (T = Controller.T), tau in cycles.
 """
 
+import itertools
 import math
 import time
 import warnings
@@ -74,31 +77,55 @@ def p_norm(P, M):
 
 
 class _Matrices:
-    """Floquet's live monodromies at (m, K), cached; every point must have the same live states."""
+    """Floquet's live monodromies at (m, K, T_z, T_p), cached; every point must have the same live states."""
 
     def __init__(self, spec, eps):
         self.spec, self.eps, self.cache, self.live, self.names, self.count = spec, eps, {}, None, None, 0
 
-    def __call__(self, m, K=None):
-        key = (round(float(m), 12), None if K is None else round(float(K), 9))
+    def __call__(self, m, K=None, T_z=None, T_p=None):
+        key = (round(float(m), 12), *(None if v is None else round(float(v), 9) for v in (K, T_z, T_p)))
         if key not in self.cache:
-            mono = monodromy(with_point(self.spec, m, K), self.eps)
+            mono = monodromy(with_point(self.spec, m, K, T_z, T_p), self.eps)
             self.count += 1
             if self.live is None:
                 self.live, self.names = mono.live, [n for n, lv in zip(mono.names, mono.live) if lv]
             elif not (mono.live == self.live).all():
-                raise NotComparable(f"the live states of the loop differ at m = {m:g} kg, K = {K} from the box's "
-                                    "first point: its cycle maps cannot share one Lyapunov function")
+                raise NotComparable(f"the live states of the loop differ at m = {m:g} kg, K = {K}{_times(T_z, T_p)} "
+                                    "from the box's first point: its cycle maps cannot share one Lyapunov function")
             self.cache[key] = mono.matrix[np.ix_(self.live, self.live)]
         return self.cache[key]
+
+
+def _times(T_z, T_p):
+    """', T_z = 1 s, T_p = 0.1 s' for the human's times that are axes of the box ('' for none), for messages."""
+    return "".join(f", {name} = {v:g} s" for name, v in (("T_z", T_z), ("T_p", T_p)) if v is not None)
 
 
 def _axis(lo, hi, n):
     return [float(lo)] if hi is None or hi == lo else [float(v) for v in np.linspace(lo, hi, int(n))]
 
 
-def _grid(masses, gains):
-    return [(m, K) for m in masses for K in gains]
+def _human_axis(value_range, n):
+    """A human parameter's grid: [None] (fixed at its value) or n points over its range, ends included."""
+    return [None] if value_range is None else _axis(value_range[0], value_range[1], n)
+
+
+def _grid(*axes):
+    """Every point (m, K, T_z, T_p) of the product of the axes (masses, then the human's; missing ones: None)."""
+    axes = list(axes) + [[None]] * (4 - len(axes))
+    return list(itertools.product(*axes))
+
+
+def _refined(values, refine):
+    """The check grid's axis: ``refine`` times denser than ``values`` (a fixed axis [None] or [v] stays)."""
+    if values[0] is None or len(values) < 2:
+        return list(values)
+    return _axis(values[0], values[-1], (len(values) - 1) * refine + 1)
+
+
+def _public(point):
+    """A point as the answer shows it: (m, K) when T_z and T_p are fixed (the answer before they were axes)."""
+    return tuple(point[:2]) if point[2] is None and point[3] is None else tuple(point)
 
 
 def _precondition(center):
@@ -236,6 +263,9 @@ class Certificate:
     up to dwell_time_searched_to), dwell_cross_norm: its largest ||Phi_i^tau||_{P_i -> P_j} (< 1);
     worst_switching: switching.Switching.to_dict() of the vertices' search (growth per cycle > 1 proves
     that no certificate exists).
+    With the human's times as axes (H(s) = K (T_z s + 1)/(T_p s + 1)): human_tz_range / human_tp_range [s],
+    grid_tz / grid_tp [s] (their LMI grids), lipschitz_tz / lipschitz_tp [1/s]; check_points' rows and
+    worst_constant_point then hold [m, K, T_z, T_p, ...] (K, T_z, T_p None where fixed); None without them.
     """
 
     mass_range_kg: list
@@ -273,6 +303,12 @@ class Certificate:
     worst_switching: dict = None
     monodromies: int = 0
     seconds: float = 0.0
+    human_tz_range: list = None
+    human_tp_range: list = None
+    grid_tz: list = None
+    grid_tp: list = None
+    lipschitz_tz: float = None
+    lipschitz_tp: float = None
     claims: str = ("exponential stability of the loop linearised at the pose, for every sequence of cycle-wise "
                    "constant masses (and human gains) in the box; not: the nonlinear loop far from the pose, "
                    "the human's saturation, variation within a cycle, or other parameters")
@@ -281,17 +317,22 @@ class Certificate:
         return jsonable(asdict(self))
 
 
-def _evaluate(mats, masses, gains, refine, best=True, solver=None):
-    """Common P on the grid masses x gains; its check grid and Lipschitz bound.  A dict of numbers."""
-    grid = _grid(masses, gains)
-    Ms = [mats(m, K) for m, K in grid]
-    c_m = _axis(masses[0], masses[-1], (len(masses) - 1) * refine + 1)
-    c_g = gains if gains[0] is None else _axis(gains[0], gains[-1], (len(gains) - 1) * refine + 1)
-    radii = {(m, K): float(np.abs(np.linalg.eigvals(mats(m, K))).max()) for m in c_m for K in c_g}
+_LIPSCHITZ = ("lipschitz_mass", "lipschitz_gain", "lipschitz_tz", "lipschitz_tp")  # per axis: m, K, T_z, T_p
+
+
+def _evaluate(mats, masses, human, refine, best=True, solver=None):
+    """Common P on the grid masses x K x T_z x T_p (``human``: the three human axes, [None] when fixed); its check
+    grid and Lipschitz bound.  A dict of numbers (lipschitz_* for the axes that are given, 0 along a fixed one)."""
+    axes = [list(masses)] + [list(v) for v in human]
+    Ms = [mats(*pt) for pt in _grid(*axes)]
+    check = [_refined(v, refine) for v in axes]
+    radii = {pt: float(np.abs(np.linalg.eigvals(mats(*pt))).max()) for pt in _grid(*check)}
     worst = max(radii, key=radii.get)
-    out = {"spectral_radius_max": radii[worst], "worst_constant_point": list(worst), "check_m": c_m, "check_g": c_g}
+    out = {"spectral_radius_max": radii[worst], "worst_constant_point": list(_public(worst)), "check": check}
     if not radii[worst] < 1.0:
-        out["reason"] = (f"the constant load m = {worst[0]:g} kg" + ("" if worst[1] is None else f", K = {worst[1]:g}")
+        K = worst[1]
+        out["reason"] = (f"the constant load m = {worst[0]:g} kg" + ("" if K is None else f", K = {K:g}")
+                         + _times(*worst[2:])
                          + f" is not stable (spectral radius {radii[worst]:.6f}): no sequence can be certified")
         return out
     P, rho_grid = common_lyapunov(Ms, best=best, solver=solver)
@@ -301,18 +342,21 @@ def _evaluate(mats, masses, gains, refine, best=True, solver=None):
     out.update(P=P, rho_grid=rho_grid)
     norm = {pt: p_norm(P, mats(*pt)) for pt in radii}
     out["rho_check"] = max(norm.values())
-    out["check_points"] = [[m, K, radii[(m, K)], norm[(m, K)]] for m, K in radii]
+    out["check_points"] = [[*_public(pt), radii[pt], norm[pt]] for pt in radii]
     R = np.linalg.cholesky(P).T
     Ri = np.linalg.inv(R)
 
     def lipschitz(pairs):
         return max((np.linalg.norm(R @ (mats(*a) - mats(*b)) @ Ri, 2) / d for a, b, d in pairs), default=0.0)
 
-    dm = c_m[1] - c_m[0] if len(c_m) > 1 else 0.0
-    dg = c_g[1] - c_g[0] if len(c_g) > 1 else 0.0
-    out["lipschitz_mass"] = lipschitz([((a, K), (b, K), dm) for a, b in zip(c_m, c_m[1:]) for K in c_g])
-    out["lipschitz_gain"] = lipschitz([((m, a), (m, b), dg) for a, b in zip(c_g, c_g[1:]) for m in c_m]) if dg else 0.0
-    out["rho_bound"] = out["rho_check"] + 0.5 * (out["lipschitz_mass"] * dm + out["lipschitz_gain"] * dg)
+    margin = 0.0
+    for i, (key, c) in enumerate(zip(_LIPSCHITZ, check)):
+        d = c[1] - c[0] if len(c) > 1 else 0.0  # the check grid's spacing along axis i (0: a fixed axis)
+        nxt = dict(zip(c, c[1:]))
+        out[key] = lipschitz([(pt, pt[:i] + (nxt[pt[i]],) + pt[i + 1:], d) for pt in radii if pt[i] in nxt]) \
+            if d or i == 0 else 0.0
+        margin += out[key] * d
+    out["rho_bound"] = out["rho_check"] + 0.5 * margin
     if not out["rho_check"] < 1.0:
         out["reason"] = f"the grid's P does not contract at every check point (max ||Phi_T||_P {out['rho_check']:.6f})"
     elif not out["rho_bound"] < 1.0:
@@ -329,11 +373,11 @@ def _verdict(ev):
     return "not certified"
 
 
-def _sub_range(mats, lo, hi, gains, n_mass, refine, keep, tol, solver):
+def _sub_range(mats, lo, hi, human, n_mass, refine, keep, tol, solver):
     """The largest certified [lo, x] (keep='lower') or [x, hi] (keep='upper'), to tol kg; None if none."""
 
     def ok(a, b):
-        return _verdict(_evaluate(mats, _axis(a, b, n_mass), gains, refine, best=False, solver=solver)) == "certified"
+        return _verdict(_evaluate(mats, _axis(a, b, n_mass), human, refine, best=False, solver=solver)) == "certified"
 
     if keep == "lower":
         good, bad = lo, hi
@@ -353,34 +397,44 @@ def _sub_range(mats, lo, hi, gains, n_mass, refine, keep, tol, solver):
 
 
 def certify(spec, mass_range, human_gain_range=None, n_mass=11, n_gain=3, refine=2, sub_ranges=True,
-            dwell=True, dwell_max=256, switching_length=10, square_waves_to=40, tol=0.25, eps=1e-3, solver=None):
+            dwell=True, dwell_max=256, switching_length=10, square_waves_to=40, tol=0.25, eps=1e-3, solver=None,
+            human_tz_range=None, human_tp_range=None, n_tz=2, n_tp=2):
     """Does one quadratic Lyapunov function certify every cycle-wise sequence in the box?  A :class:`Certificate`.
 
     spec: a floquet.LoopSpec (D, D_hat, s, pose, h, parameters; its m is ignored); mass_range (m_lo, m_hi) [kg];
-    human_gain_range (K_lo, K_hi) [N/m] or None (Human.K of spec's parameters, default 500); n_mass, n_gain:
+    human_gain_range (K_lo, K_hi) [N/m], human_tz_range, human_tp_range (lo, hi) [s] of H(s) = K (T_z s + 1)/
+    (T_p s + 1), each None for the value in spec's parameters (default 500, 1, 0.1); n_mass, n_gain, n_tz, n_tp:
     the LMI grid (vertices included); refine: the check grid's density (x refine per axis).  If not certified:
     sub_ranges (bisection to tol kg), dwell (the smallest dwell time up to dwell_max cycles), and the periodic
-    switching search over the vertices (all sequences up to switching_length cycles, square waves up to
+    switching search over the box's corners (all sequences up to switching_length cycles, square waves up to
     square_waves_to cycles each way).
     """
     t0 = time.perf_counter()
     lo, hi = float(mass_range[0]), float(mass_range[1])
     masses = _axis(lo, hi, n_mass)
-    gains = [None] if human_gain_range is None else _axis(human_gain_range[0], human_gain_range[1], n_gain)
+    human = [_human_axis(human_gain_range, n_gain), _human_axis(human_tz_range, n_tz),
+             _human_axis(human_tp_range, n_tp)]
     mats = _Matrices(spec, eps)
-    ev = _evaluate(mats, masses, gains, int(refine), solver=solver)
+    ev = _evaluate(mats, masses, human, int(refine), solver=solver)
     verdict = _verdict(ev)
     pose = list(_pose(spec.pose, spec.parameters))
     cert = Certificate(
         mass_range_kg=[lo, hi], human_gain_range=None if human_gain_range is None else list(human_gain_range),
         delay_steps=spec.D, compensation=spec.D_hat, model_error=spec.s, pose_rad=pose,
         h_s=spec.h, T_s=CycleLoop(spec).n_T * spec.h, parameters=dict(spec.parameters), grid_masses_kg=masses,
-        grid_gains=gains, check_refine=int(refine), verdict=verdict, certified=verdict == "certified",
+        grid_gains=human[0], check_refine=int(refine), verdict=verdict, certified=verdict == "certified",
         reason=ev.get("reason", ""),
     )  # fmt: skip
     for k in ("rho_grid", "rho_check", "rho_bound", "lipschitz_mass", "lipschitz_gain", "spectral_radius_max",
               "worst_constant_point", "check_points"):
         setattr(cert, k, ev.get(k))
+    for name, value_range, axis in (("tz", human_tz_range, human[1]), ("tp", human_tp_range, human[2])):
+        if value_range is not None:  # the human's times as axes: their numbers (None without them)
+            setattr(cert, f"human_{name}_range", list(value_range))
+            setattr(cert, f"grid_{name}", axis)
+            setattr(cert, f"lipschitz_{name}", ev.get(f"lipschitz_{name}"))
+    if human_tz_range is not None or human_tp_range is not None:
+        cert.claims = cert.claims.replace("(and human gains)", "(and the human's K, T_z and T_p in their ranges)")
     if ev.get("P") is not None:
         e = np.linalg.eigvalsh(ev["P"])
         cert.P, cert.kappa = ev["P"].tolist(), float(e.max() / e.min())
@@ -388,14 +442,15 @@ def certify(spec, mass_range, human_gain_range=None, n_mass=11, n_gain=3, refine
     if not cert.certified:
         if sub_ranges:
             cert.sub_range_tolerance_kg = tol
-            cert.sub_range_keeping_lo = _sub_range(mats, lo, hi, gains, n_mass, int(refine), "lower", tol, solver)
-            cert.sub_range_keeping_hi = _sub_range(mats, lo, hi, gains, n_mass, int(refine), "upper", tol, solver)
+            cert.sub_range_keeping_lo = _sub_range(mats, lo, hi, human, n_mass, int(refine), "lower", tol, solver)
+            cert.sub_range_keeping_hi = _sub_range(mats, lo, hi, human, n_mass, int(refine), "upper", tol, solver)
         if dwell and ev["spectral_radius_max"] < 1.0:
-            check = _grid(ev["check_m"], ev["check_g"])
+            check = _grid(*ev["check"])
             cert.dwell_time_searched_to = int(dwell_max)
             cert.dwell_time_cycles, cert.dwell_cross_norm = dwell_time([mats(*p) for p in check], dwell_max)
-        corners = _grid([lo, hi], gains if gains[0] is None else [gains[0], gains[-1]])
-        sw = worst_periodic_switching([mats(*p) for p in corners], corners, switching_length, square_waves_to)
+        corners = _grid([lo, hi], *([v[0], v[-1]] if v[0] is not None else v for v in human))
+        sw = worst_periodic_switching([mats(*p) for p in corners], [_public(p) for p in corners], switching_length,
+                                      square_waves_to)
         cert.worst_switching = sw.to_dict()
     cert.monodromies, cert.seconds = mats.count, time.perf_counter() - t0
     return cert

@@ -34,7 +34,8 @@ __all__ = ["Switching", "worst_periodic_switching", "simulate_switching", "Cycle
 
 @dataclass
 class Switching:
-    """A periodic switching sequence: ``points`` [(m [kg], K [N/m] or None)] one per cycle, repeated.
+    """A periodic switching sequence: ``points`` [(m [kg], K [N/m] or None[, T_z [s], T_p [s] or None])] one per
+    cycle, repeated (the human's times only when they are axes of the box).
 
     growth_per_cycle: rho(product)^(1/period) (> 1: the linearised loop grows along it);
     searched: how many sequences were tried; max_length: the longest period tried [cycles].
@@ -55,9 +56,23 @@ class Switching:
         return self.growth_per_cycle > 1.0
 
     def to_dict(self):
-        return {"sequence": [{"mass_kg": m, "human_K": k} for m, k in self.points], "period_cycles": self.period,
+        return {"sequence": [_point_dict(p) for p in self.points], "period_cycles": self.period,
                 "growth_per_cycle": self.growth_per_cycle, "grows": self.grows, "sequences_searched": self.searched,
                 "all_sequences_up_to_cycles": self.max_length, "square_waves_up_to_cycles": self.square_waves_to}
+
+
+def _point_dict(point):
+    """{"mass_kg", "human_K"} (+ "human_T_z_s", "human_T_p_s" for a point that names the human's times)."""
+    d = {"mass_kg": point[0], "human_K": point[1]}
+    if len(point) > 2:
+        d.update(human_T_z_s=point[2], human_T_p_s=point[3])
+    return d
+
+
+def _human_point(point):
+    """(m, {Human parameter: value}) of a point (m, K[, T_z, T_p]): the human's values that it gives."""
+    names = ("K", "T_z", "T_p")
+    return float(point[0]), {k: float(v) for k, v in zip(names, point[1:]) if v is not None}
 
 
 def _radius(M):
@@ -118,14 +133,14 @@ class CycleSequenceMass:
 
 
 def simulate_switching(spec, points, cycles, perturbation=1e-2, direction=None):
-    """The nonlinear loop of ``spec`` under the periodic ``points`` [(m, K or None)], one per cycle.
+    """The nonlinear loop of ``spec`` under the periodic ``points`` [(m, K[, T_z, T_p])], one per cycle (None: fixed).
 
     Starts at the equilibrium x* plus ``perturbation`` (scaled units, ~N) along ``direction`` (a vector
     of the full scaled state, floquet's layout; default: every state equally).  At each cycle's start
-    the plant's mass law becomes that cycle's constant mass and, if K is given, the human is rebuilt
-    with that gain (its lag state and move origin kept).  Returns (the deviations (x - x*)/S at the start of
-    every cycle, scaled units, an array of ``cycles`` + 1 rows in floquet's layout; the exception that ended
-    the run early, or None).
+    the plant's mass law becomes that cycle's constant mass and, if K, T_z or T_p is given, the human is
+    rebuilt with them (H(s) = K (T_z s + 1)/(T_p s + 1): its lag state z and move origin kept).  Returns
+    (the deviations (x - x*)/S at the start of every cycle, scaled units, an array of ``cycles`` + 1 rows in
+    floquet's layout; the exception that ended the run early, or None).
     """
     loop = CycleLoop(spec)
     x_star = loop.get_state()
@@ -135,12 +150,13 @@ def simulate_switching(spec, points, cycles, perturbation=1e-2, direction=None):
     loop.set_state(x_star + perturbation * d / np.linalg.norm(d) * S)
     rows = [(loop.get_state() - x_star) / S]
     for c in range(int(cycles)):
-        m, K = points[c % len(points)]
+        m, values = _human_point(points[c % len(points)])
         loop.plant.mass_law = loop.plant.mass_function = _constant(m)
         loop.plant.set_state(*loop.plant.state)  # forgets the last stage's mass terms
-        if K is not None and K != loop.human.params.K:
+        if any(v != getattr(loop.human.params, k) for k, v in values.items()):
             old = loop.human
-            loop.human = make_human(human_values | {"K": K}, h=loop.h)
+            human_values = human_values | values
+            loop.human = make_human(human_values, h=loop.h)
             loop.human.zx, loop.human.zy, loop.human.origin = old.zx, old.zy, old.origin
         try:
             for k in range(c * loop.n_T, (c + 1) * loop.n_T):
@@ -156,9 +172,10 @@ def _constant(m):
     return lambda t: m
 
 
-def with_point(spec, m, K=None):
-    """``spec`` at the load m [kg] and, if given, the human's gain K [N/m]."""
+def with_point(spec, m, K=None, T_z=None, T_p=None):
+    """``spec`` at the load m [kg] and, if given, the human's gain K [N/m] and times T_z, T_p [s]."""
     params = dict(spec.parameters)
-    if K is not None:
-        params["Human.K"] = float(K)
+    for name, value in (("K", K), ("T_z", T_z), ("T_p", T_p)):
+        if value is not None:
+            params[f"Human.{name}"] = float(value)
     return LoopSpec(m=float(m), D=spec.D, D_hat=spec.D_hat, s=spec.s, pose=spec.pose, h=spec.h, parameters=params)

@@ -10,9 +10,10 @@
     comanip design floquet    [--mass M | --mass-range MLO MHI] [--delay-steps D] [--compensation N] [--step H]
                               [--model-error S] [--pose target|initial|Q1,Q2] [--set C.p=V].. [--ssv FILE]..
                               [--grid N] [--json]
-    comanip design certify    --mass-range MLO MHI [--human-gain-range K1 K2] [--delay-steps D] [--compensation N]
-                              [--step H] [--model-error S] [--pose ..] [--set C.p=V].. [--ssv FILE].. [--grid N]
-                              [--gain-grid N] [--json]
+    comanip design certify    --mass-range MLO MHI [--human-gain-range K1 K2] [--human-tz-range T1 T2]
+                              [--human-tp-range T1 T2] [--delay-steps D] [--compensation N] [--step H]
+                              [--model-error S] [--pose ..] [--set C.p=V].. [--ssv FILE].. [--grid N]
+                              [--gain-grid N] [--tz-grid N] [--tp-grid N] [--json]
 
 Parsing and printing only: each subcommand calls one function of ``orchestrator.design.requests`` (what each
 analyses, the defaults, the refusals: ``orchestrator.design``) and prints its answer, the text or one JSON object
@@ -170,6 +171,10 @@ def add_parser(subparsers, name, help_text):
     v.add_argument("--mass-range", nargs=2, type=float, required=True, metavar=("MLO", "MHI"), help="load range [kg]")
     v.add_argument("--human-gain-range", nargs=2, type=float, default=None, metavar=("K1", "K2"),
                    help="Human.K range [N/m] (default: Human.K fixed, 500 unless --set)")
+    v.add_argument("--human-tz-range", nargs=2, type=float, default=None, metavar=("T1", "T2"),
+                   help="Human.T_z range [s] of H(s) = K(T_z s+1)/(T_p s+1) (default: fixed, 1 unless --set)")
+    v.add_argument("--human-tp-range", nargs=2, type=float, default=None, metavar=("T1", "T2"),
+                   help="Human.T_p range [s] (default: fixed, 0.1 unless --set)")
     v.add_argument("--delay-steps", type=int, default=0, metavar="D", help="the host's delay in macro steps (0)")
     v.add_argument("--compensation", type=int, default=None, metavar="N", help="Controller.delay_steps (default: D)")
     v.add_argument("--model-error", type=float, default=1.0, metavar="S", help="the controller's arm = S x the plant's")
@@ -180,6 +185,8 @@ def add_parser(subparsers, name, help_text):
     settings(v, "any other parameter of Plant, Human or Controller (not the load's law: the range is the load)")
     v.add_argument("--grid", type=int, default=11, metavar="N", help="masses on the LMI grid, ends included (11)")
     v.add_argument("--gain-grid", type=int, default=3, metavar="N", help="human gains on the LMI grid (3)")
+    v.add_argument("--tz-grid", type=int, default=2, metavar="N", help="Human.T_z values on the LMI grid (2: the ends)")
+    v.add_argument("--tp-grid", type=int, default=2, metavar="N", help="Human.T_p values on the LMI grid (2: the ends)")
     v.add_argument("--refine", type=int, default=2, metavar="R", help="the check grid is R times denser (2)")
     v.add_argument("--tol", type=float, default=0.25, metavar="KG", help="sub-range bisection tolerance [kg] (0.25)")
     v.add_argument("--dwell-max", type=int, default=256, metavar="C", help="dwell-time search limit [cycles] (256)")

@@ -188,11 +188,12 @@ def sample_point(params, gains, step, compensation, n=namer()):
     return gains, h, compensation
 
 
-def certify_point(params, human_gain_range, step, delay_steps, compensation, n=namer()):
+def certify_point(params, human_gain_range, step, delay_steps, compensation, n=namer(), human_times=()):
     """(h [s], D_hat) of ``design certify`` from its options and ``params`` (updated with h, D_hat).
 
     Refused: the load's law (every Plant.m_*: m_law, m_final, m_a, ...; the mass range is the load), Human.K
-    beside a ``human_gain_range``, and what ``floquet_point`` refuses for h and the compensation.
+    beside a ``human_gain_range`` (Human.T_z, Human.T_p beside theirs: ``human_times``, the names of the human's
+    times given as ranges), and what ``floquet_point`` refuses for h and the compensation.
     """
     law = sorted(k for k in params if k.startswith("Plant.m_"))  # m_law and every law's parameters
     if law:
@@ -200,6 +201,10 @@ def certify_point(params, human_gain_range, step, delay_steps, compensation, n=n
                         "leave the mass law unset")
     if human_gain_range is not None and "Human.K" in params:
         raise UserError(f"Human.K and {n('human_gain_range')}: give the human's gain one way")
+    for name in human_times:
+        if f"Human.{name}" in params:
+            key = "human_" + name.replace("_", "").lower() + "_range"
+            raise UserError(f"Human.{name} and {n(key)}: give the human's {name} one way")
     h = _step(step, params, n)
     D_hat = _compensation(compensation, params, delay_steps, n)
     params["Controller.delay_steps"] = D_hat

@@ -157,16 +157,24 @@ def certify_text(c):
     box = f"m in [{c.mass_range_kg[0]:g}, {c.mass_range_kg[1]:g}] kg"
     if c.human_gain_range:
         box += f", Human.K in [{c.human_gain_range[0]:g}, {c.human_gain_range[1]:g}] N/m"
+    for name, r in (("T_z", c.human_tz_range), ("T_p", c.human_tp_range)):
+        if r:
+            box += f", Human.{name} in [{r[0]:g}, {r[1]:g}] s"
+    times = "".join(f" x {len(g)} {name}" for name, g in (("T_z", c.grid_tz), ("T_p", c.grid_tp)) if g)
     lines = [f"time-varying load certificate: {box}, any change from one cycle (T = {c.T_s:g} s) to the next",
              f"  host delay D = {c.delay_steps}, compensation D^ = {c.compensation}, model error s = "
              f"{c.model_error:g}, linearised at the pose ({c.pose_rad[0]:.4f}, {c.pose_rad[1]:.4f}) rad",
-             f"  LMI grid {len(c.grid_masses_kg)} masses x {len(c.grid_gains)} gains, check grid x{c.check_refine}; "
+             f"  LMI grid {len(c.grid_masses_kg)} masses x {len(c.grid_gains)} gains{times}, check grid "
+             f"x{c.check_refine}; "
              f"largest constant-load spectral radius {c.spectral_radius_max:.6f}",
              f"  verdict: {c.verdict.upper() if not c.certified else 'CERTIFIED'}"]
     if c.rho_grid is not None:
         lines.append(f"  common P: max ||Phi_T||_P = {c.rho_grid:.6f} on the grid, {c.rho_check:.6f} on the check "
                      f"grid, Lipschitz bound {c.rho_bound:.6f} over the box (L_m = {_g(c.lipschitz_mass)} 1/kg"
-                     + (f", L_K = {_g(c.lipschitz_gain)} m/N" if c.human_gain_range else "") + ")")
+                     + (f", L_K = {_g(c.lipschitz_gain)} m/N" if c.human_gain_range else "")
+                     + "".join(f", L_{name} = {_g(v)} 1/s"
+                               for name, v in (("Tz", c.lipschitz_tz), ("Tp", c.lipschitz_tp)) if v is not None)
+                     + ")")
         lines.append(f"  V = x^T P x falls by at least {_g(c.rho_bound if c.certified else c.rho_check)}^2 per cycle; "
                      f"cond(P) = {c.kappa:.3g}")
     if c.reason:
@@ -182,6 +190,8 @@ def certify_text(c):
     if c.worst_switching:
         w = c.worst_switching
         seq = " ".join(f"{p['mass_kg']:g}" + ("" if p["human_K"] is None else f"/{p['human_K']:g}")
+                       + "".join(f"/{name}={p[key]:g}" for name, key in (("T_z", "human_T_z_s"), ("T_p", "human_T_p_s"))
+                                 if p.get(key) is not None)
                        for p in w["sequence"])
         lines.append(f"  worst periodic switching found ({w['sequences_searched']} searched): [{seq}] repeated, "
                      f"growth {w['growth_per_cycle']:.6f} per cycle -- "

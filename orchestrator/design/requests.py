@@ -21,7 +21,8 @@ __all__ = ["Answer", "CLI_NAMES", "analyze", "synthesize", "sample", "floquet", 
 # the keywords as ``comanip design`` spells them: its flags
 CLI_NAMES = {key: "--" + key.replace("_", "-") for key in (
     "gains", "mass", "mass_range", "rho", "step", "delay_steps", "compensation", "max_radius", "set", "ssv",
-    "arm_inertia", "plot", "write_ssv", "model_error", "pose", "grid", "gain_grid", "refine", "human_gain_range")}
+    "arm_inertia", "plot", "write_ssv", "model_error", "pose", "grid", "gain_grid", "refine", "human_gain_range",
+    "human_tz_range", "human_tp_range", "tz_grid", "tp_grid")}
 
 
 @dataclass
@@ -216,11 +217,13 @@ def floquet(mass=None, mass_range=None, delay_steps=0, compensation=None, model_
 
 def certify(mass_range, human_gain_range=None, delay_steps=0, compensation=None, model_error=1.0, pose="target",
             step=None, set=(), ssv=(), grid=11, gain_grid=3, refine=2, tol=0.25, dwell_max=256, switching_length=10,
-            no_search=False, no_sub_ranges=False, eps=1e-3, names=None):
+            no_search=False, no_sub_ranges=False, eps=1e-3, names=None, human_tz_range=None, human_tp_range=None,
+            tz_grid=2, tp_grid=2):
     """Whether one quadratic Lyapunov function certifies every cycle-wise sequence of masses in ``mass_range`` [kg]
-    (and of Human.K in ``human_gain_range`` [N/m]); if not, the largest certified sub-ranges (``tol`` [kg]), the
-    smallest certified dwell time (up to ``dwell_max`` cycles) and the worst periodic switching found.  Status 1:
-    not certified."""
+    (and of Human.K in ``human_gain_range`` [N/m], Human.T_z in ``human_tz_range`` and Human.T_p in
+    ``human_tp_range`` [s], gridded at ``tz_grid``, ``tp_grid`` points, default 2: the ends); if not, the largest
+    certified sub-ranges (``tol`` [kg]), the smallest certified dwell time (up to ``dwell_max`` cycles) and the
+    worst periodic switching found.  Status 1: not certified."""
     from comanip.controller.design.certify import certify as certify_loop
     from comanip.controller.design.floquet import LoopSpec
 
@@ -231,24 +234,37 @@ def certify(mass_range, human_gain_range=None, delay_steps=0, compensation=None,
     gains = human_gain_range
     if gains is not None and not 0 < gains[0] <= gains[1]:
         raise UserError(f"{n('human_gain_range')} {gains[0]:g} {gains[1]:g}: expected 0 < K1 <= K2 [N/m]")
+    times = _human_times(human_tz_range, human_tp_range, tz_grid, tp_grid, n)
     _delays_and_model_error(delay_steps, compensation, model_error, n)
     if grid < 2 or gain_grid < 2 or refine < 1:
         raise UserError(f"{n('grid')} and {n('gain_grid')}: at least 2 points (the vertices); {n('refine')}: "
                         "at least 1")
     pose = parse_pose(pose, n)
     params = design_settings(ssv, set, n)
-    h, D_hat = certify_point(params, gains, step, delay_steps, compensation, n)
+    h, D_hat = certify_point(params, gains, step, delay_steps, compensation, n, times)
     spec = LoopSpec(m=lo, D=delay_steps, D_hat=D_hat, s=model_error, pose=pose, h=h, parameters=params)
     try:
         c = certify_loop(spec, (lo, hi), gains, n_mass=grid, n_gain=gain_grid, refine=refine,
                          sub_ranges=not (no_search or no_sub_ranges), dwell=not no_search, dwell_max=dwell_max,
-                         switching_length=switching_length, tol=tol, eps=eps)
+                         switching_length=switching_length, tol=tol, eps=eps, human_tz_range=human_tz_range,
+                         human_tp_range=human_tp_range, n_tz=tz_grid, n_tp=tp_grid)
     except (KeyError, ArithmeticError, ValueError) as exc:
         refusal = _loop_errors(exc, f"{n('mass_range')} {lo:g} {hi:g}", n)
         if refusal is None:
             raise
         raise refusal from None
     return Answer(c.to_dict(), reports.certify_text(c), 0 if c.certified else 1)
+
+
+def _human_times(tz_range, tp_range, tz_grid, tp_grid, n):
+    """The human's times given as ranges ({'T_z': range, 'T_p': range}), checked: 0 <= T_z lo <= hi, 0 < T_p lo <= hi
+    [s] (H(s) = K (T_z s + 1)/(T_p s + 1), plant/ranges.py), grids of at least 2 points."""
+    for key, r, least, word in (("human_tz_range", tz_range, 0.0, "0 <="), ("human_tp_range", tp_range, None, "0 <")):
+        if r is not None and not ((r[0] >= 0.0 if least is not None else r[0] > 0.0) and r[0] <= r[1]):
+            raise UserError(f"{n(key)} {r[0]:g} {r[1]:g}: expected {word} T1 <= T2 [s]")
+    if tz_grid < 2 or tp_grid < 2:
+        raise UserError(f"{n('tz_grid')} and {n('tp_grid')}: at least 2 points (the ends)")
+    return {name: r for name, r in (("T_z", tz_range), ("T_p", tp_range)) if r is not None}
 
 
 def cycle(T=0.01, T0=0.005, Phi=3.0, settling=None, step=None):
