@@ -12,7 +12,12 @@ import pytest
 import scipy.linalg as sla
 from comanip.controller.design.certify import certify, common_lyapunov, dwell_time, p_norm
 from comanip.controller.design.floquet import CycleLoop, LoopSpec, monodromy
-from comanip.controller.design.switching import CycleSequenceMass, simulate_switching, worst_periodic_switching
+from comanip.controller.design.switching import (
+    CycleSequenceMass,
+    simulate_switching,
+    with_point,
+    worst_periodic_switching,
+)
 from comanip.orchestrator.cli import main
 from comanip.orchestrator.cosim.closed_loop import simulate_closed_loop
 from comanip.orchestrator.cosim.metrics import mode_metrics
@@ -133,6 +138,40 @@ def test_a_human_gain_range_switches_the_human_too():
     rows, fault = simulate_switching(spec, corners, 40, perturbation=1e-2)
     V = np.array([x[live] @ P @ x[live] for x in rows])
     assert fault is None and (V[1:] / V[:-1]).max() <= c.rho_check ** 2 * (1 + 1e-3)
+
+
+def test_a_range_of_the_humans_zero_time_is_certified_and_the_human_honours_it_per_cycle():
+    spec, masses, zeros = LoopSpec(m=20.0), (20.0, 21.0), (0.98, 1.02)  # T_z [s] of H(s) = K (T_z s + 1)/(T_p s + 1)
+    c = certify(spec, masses, human_tz_range=zeros, n_mass=3, sub_ranges=False, dwell=False)
+    assert c.certified and c.rho_check <= c.rho_bound < 1 and c.lipschitz_tz > 0 and c.lipschitz_tp is None
+    assert c.grid_tz == list(zeros) and len(c.check_points) == 5 * 3 and len(c.check_points[0]) == 6
+    P, live = np.array(c.P), _live(spec, c)
+    corners = [(m, None, tz, None) for m in masses for tz in zeros]  # the human's zero switches every cycle
+    rows, fault = simulate_switching(spec, corners, 40, perturbation=1e-2)
+    V = np.array([x[live] @ P @ x[live] for x in rows])
+    assert fault is None and (V[1:] / V[:-1]).max() <= c.rho_bound ** 2  # V falls every cycle
+    for k in range(4):  # each cycle of the nonlinear loop is the linearisation at that cycle's T_z, not another's
+        m, _, tz, _ = corners[k]
+        own, other = (monodromy(with_point(spec, m, T_z=z)).live_matrix @ rows[k][live] for z in (tz, 1.0))
+        assert np.linalg.norm(rows[k + 1][live] - own) < 1e-3 * np.linalg.norm(own - other)
+
+
+def test_design_certify_takes_the_humans_pole_time_as_a_range(capsys):
+    args = ["design", "certify", "--mass-range", "20", "21", "--grid", "3", "--human-tp-range", "0.098", "0.102"]
+    assert main(args + ["--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["certified"] and d["human_tp_range"] == [0.098, 0.102] and d["grid_tp"] == [0.098, 0.102]
+    assert d["lipschitz_tp"] > 0 and d["rho_check"] < d["rho_bound"] < 1 and d["human_tz_range"] is None
+    assert {row[3] for row in d["check_points"]} == {0.098, 0.1, 0.102} and d["check_points"][0][1:3] == [None, None]
+    assert main(args + ["--set", "Human.T_p=0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "Human.T_p and --human-tp-range" in err and len(err.strip().splitlines()) == 1
+    for bad, flag in ((["--human-tp-range", "0", "0.1"], "--human-tp-range 0 0.1"),
+                      (["--human-tz-range", "1.5", "0.5"], "--human-tz-range 1.5 0.5"),
+                      (["--human-tz-range", "0.5", "1.5", "--tz-grid", "1"], "--tz-grid")):
+        assert main(["design", "certify", "--mass-range", "20", "21", *bad]) == 2
+        err = capsys.readouterr().err
+        assert flag in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
 def test_design_certify_answers_in_json_and_by_exit_status(capsys):
