@@ -156,6 +156,19 @@ def test_a_range_of_the_humans_zero_time_is_certified_and_the_human_honours_it_p
         assert np.linalg.norm(rows[k + 1][live] - own) < 1e-3 * np.linalg.norm(own - other)
 
 
+def test_a_wide_range_of_the_humans_pole_time_shows_a_switching_that_grows_in_the_nonlinear_loop():
+    spec = LoopSpec(m=20.0)
+    c = certify(spec, (20.0, 21.0), human_tp_range=(0.05, 0.2), n_mass=2, sub_ranges=False, dwell=False)
+    assert not c.certified and c.spectral_radius_max < 1  # every constant (m, T_p) is stable
+    w = c.worst_switching
+    assert w["grows"] and {p["human_T_p_s"] for p in w["sequence"]} == {0.05, 0.2}
+    seq = [(p["mass_kg"], p["human_K"], p["human_T_z_s"], p["human_T_p_s"]) for p in w["sequence"]]
+    L = len(seq)
+    rows, fault = simulate_switching(spec, seq, 12 * L, perturbation=1e-4)
+    n = np.linalg.norm(rows, axis=1)
+    assert fault is None and (n[12 * L] / n[4 * L]) ** (1 / (8 * L)) == pytest.approx(w["growth_per_cycle"], abs=0.005)
+
+
 def test_design_certify_takes_the_humans_pole_time_as_a_range(capsys):
     args = ["design", "certify", "--mass-range", "20", "21", "--grid", "3", "--human-tp-range", "0.098", "0.102"]
     assert main(args + ["--json"]) == 0

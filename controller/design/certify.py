@@ -434,6 +434,8 @@ def certify(spec, mass_range, human_gain_range=None, n_mass=11, n_gain=3, refine
             setattr(cert, f"grid_{name}", axis)
             setattr(cert, f"lipschitz_{name}", ev.get(f"lipschitz_{name}"))
     if human_tz_range is not None or human_tp_range is not None:
+        if cert.reason.endswith("use a finer --grid"):
+            cert.reason += " (and --tz-grid, --tp-grid for the human's times)"
         cert.claims = cert.claims.replace("(and human gains)", "(and the human's K, T_z and T_p in their ranges)")
     if ev.get("P") is not None:
         e = np.linalg.eigvalsh(ev["P"])
