@@ -109,28 +109,26 @@ class Journal:
         self.f.close()
 
 
-def is_table(path):
-    """True if ``path`` is a regular file holding a comanip sweep table (any sweep's)."""
+def _holds(path, read):
+    """True if ``path`` is a regular file that ``read`` (read_table or read_journal) accepts."""
     st = files.lstat_or_none(path)
     if st is None or not stat.S_ISREG(st.st_mode):
         return False
     try:
-        read_table(path)
+        read(path)
     except TableError:
         return False
     return True
+
+
+def is_table(path):
+    """True if ``path`` is a regular file holding a comanip sweep table (any sweep's)."""
+    return _holds(path, read_table)
 
 
 def is_journal(path):
     """True if ``path`` is a regular file holding a comanip sweep journal (any sweep's)."""
-    st = files.lstat_or_none(path)
-    if st is None or not stat.S_ISREG(st.st_mode):
-        return False
-    try:
-        read_journal(path)
-    except TableError:
-        return False
-    return True
+    return _holds(path, read_journal)
 
 
 def csv_of_table(table, csv):
